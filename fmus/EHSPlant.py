@@ -1,0 +1,47 @@
+"""FMI 2.0 co-simulation adapter of ehsfmu.plant.Plant (equations in that module)."""
+from pythonfmu import Fmi2Slave
+
+from ehsfmu.fmu_adapter import FmuVariables
+from ehsfmu.parameters import PlantParameters
+from ehsfmu.plant import Plant
+
+OUTPUTS = (("F", "N", "measured load force"), ("dF", "N/s", "force rate"),
+           ("Fh", "N", "hydraulic force P1*A1 - P2*A2"), ("L", "m", "rod displacement"),
+           ("v", "m/s", "rod velocity"), ("P1", "Pa", "head-side pressure"),
+           ("P2", "Pa", "rod-side pressure"))
+
+
+class EHSPlant(Fmi2Slave):
+    description = "Single-rod electrohydraulic actuator with a spring load, eq. (1)-(4), (31)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.variables = FmuVariables(self)
+        self.variables.signal("Vin", "input", "V", "valve voltage")
+        self.variables.signal("d1", "input", "N/s2", "mismatched disturbance on d2F/dt2, eq. (31)")
+        self.variables.signal("d2", "input", "N/s", "matched disturbance on dFh/dt, eq. (31)")
+        for name, unit, description in OUTPUTS:
+            self.variables.signal(name, "output", unit, description)
+        self.variables.parameters(PlantParameters())
+        self.model = None
+
+    def exit_initialization_mode(self):
+        try:
+            self.model = Plant(self.variables.build(PlantParameters))
+        except ValueError as error:
+            self.variables.fail(error)
+            raise
+        self._publish()
+
+    def do_step(self, current_time, step_size):
+        try:
+            self.model.advance(step_size, self.Vin, self.d1, self.d2)
+        except ArithmeticError as error:
+            self.variables.fail(error)
+            return False
+        self._publish()
+        return True
+
+    def _publish(self):
+        for name, value in self.model.outputs().items():
+            setattr(self, name, value)

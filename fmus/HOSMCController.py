@@ -1,0 +1,51 @@
+"""FMI 2.0 co-simulation adapter of ehsfmu.control.HOSMC (equations in that module)."""
+from pythonfmu import Fmi2Slave
+
+from ehsfmu.control import HOSMC
+from ehsfmu.fmu_adapter import FmuVariables
+from ehsfmu.parameters import ControllerParameters
+
+INPUTS = (("F_meas", "N", "measured force"), ("F_ref", "N", "desired force"),
+          ("dF_ref", "N/s", "first derivative of the desired force"),
+          ("d2F_ref", "N/s2", "second derivative of the desired force"),
+          ("d3F_ref", "N/s3", "third derivative of the desired force"))
+OUTPUTS = (("Vin", "V", "valve voltage"), ("xhat1", "N", "estimate of F"),
+           ("xhat2", "N/s", "estimate of dF/dt"), ("xhat3", "N", "estimate of P1*A1 - P2*A2"),
+           ("s", "N/s2", "estimated sliding surface, eq. (13)"))
+
+
+class HOSMCController(Fmi2Slave):
+    description = "High-gain observer (8) and sliding-mode force law (22)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.variables = FmuVariables(self)
+        for name, unit, description in INPUTS:
+            self.variables.signal(name, "input", unit, description)
+        for name, unit, description in OUTPUTS:
+            self.variables.signal(name, "output", unit, description)
+        self.variables.parameters(ControllerParameters())
+        self.model = None
+
+    def exit_initialization_mode(self):
+        try:
+            self.model = HOSMC(self.variables.build(ControllerParameters))
+            self._control()
+        except (ValueError, ArithmeticError) as error:
+            self.variables.fail(error)
+            raise
+
+    def do_step(self, current_time, step_size):
+        try:
+            self.model.advance(step_size, self.F_meas)
+            self._control()
+        except ArithmeticError as error:
+            self.variables.fail(error)
+            return False
+        return True
+
+    def _control(self):
+        model = self.model
+        self.Vin = model.update_output((self.F_ref, self.dF_ref, self.d2F_ref, self.d3F_ref))
+        self.xhat1, self.xhat2, self.xhat3 = model.xhat
+        self.s = model.s

@@ -1,0 +1,117 @@
+"""Build the FMUs with pythonfmu, complete their model descriptions, and pack the SSPs.
+
+pythonfmu 0.7.0 writes neither units nor output dependencies. After the build the
+model description is completed here: a ``UnitDefinitions`` element with the SI
+base-unit exponents of every unit used, ``unit=`` on every real variable (from the
+parameter dataclasses and the adapters' signal tables), and empty output
+dependencies (outputs have ``initial="exact"``, so there are no InitialUnknowns) (no output of these FMUs depends directly on an input:
+they are all computed in ``doStep`` or at the end of initialization).
+"""
+from __future__ import annotations
+
+import importlib.util
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+__all__ = ["FMU_SCRIPTS", "FMU_RUNTIME_MODULES", "build_fmu", "build_all", "complete_model_description", "SI_UNITS"]
+
+#: The FMUs of the project, by adapter script in fmus/.
+FMU_SCRIPTS = ("EHSPlant", "HOSMCController", "ForceReference")
+
+#: Modules of the package that run inside the FMUs (no scipy, no matplotlib).
+FMU_RUNTIME_MODULES = ("__init__", "parameters", "integrators", "plant", "observers",
+                       "control", "reference", "fmu_adapter")
+
+#: Exponents of (kg, m, s, A) for every unit the FMUs use (1 V = 1 kg m2 s-3 A-1).
+SI_UNITS = {
+    "N": (1, 1, -2, 0), "N/s": (1, 1, -3, 0), "N/s2": (1, 1, -4, 0), "N/s3": (1, 1, -5, 0),
+    "V": (1, 2, -3, -1), "m": (0, 1, 0, 0), "m/s": (0, 1, -1, 0), "Pa": (1, -1, -2, 0),
+    "m2": (0, 2, 0, 0), "m3": (0, 3, 0, 0), "m3/(s.V)": (-1, 1, 2, 1), "kg": (1, 0, 0, 0),
+    "N.s/m": (1, 0, -1, 0), "N/m": (1, 0, -2, 0), "s": (0, 0, 1, 0), "1/s": (0, 0, -1, 0),
+    "rad/s": (0, 0, -1, 0),
+}
+
+
+def _load_units(script: Path) -> dict[str, str]:
+    spec = importlib.util.spec_from_file_location(f"_units_{script.stem}", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    slave = getattr(module, script.stem)(instance_name="units")
+    return slave.variables.units
+
+
+def complete_model_description(xml_text: bytes, units: dict[str, str]) -> bytes:
+    """Add unit definitions, ``unit=`` attributes and the full ModelStructure."""
+    root = ET.fromstring(xml_text)
+    used = sorted(set(units.values()) - {""})
+    unknown = [u for u in used if u not in SI_UNITS]
+    if unknown:
+        raise ValueError(f"no SI definition for unit(s) {unknown}")
+    definitions = ET.Element("UnitDefinitions")
+    for name in used:
+        unit = ET.SubElement(definitions, "Unit", name=name)
+        base = {k: str(v) for k, v in zip(("kg", "m", "s", "A"), SI_UNITS[name]) if v}
+        ET.SubElement(unit, "BaseUnit", base)
+    position = list(root).index(root.find("CoSimulation")) + 1
+    if root.find("LogCategories") is not None:
+        position = list(root).index(root.find("LogCategories"))
+    root.insert(position, definitions)
+
+    variables = root.find("ModelVariables")
+    outputs = []
+    for index, var in enumerate(variables.findall("ScalarVariable"), start=1):
+        real = var.find("Real")
+        unit = units.get(var.get("name"), "")
+        if real is not None and unit:
+            real.set("unit", unit)
+        if var.get("causality") == "output":
+            outputs.append(index)
+    structure = root.find("ModelStructure")
+    for child in list(structure):
+        structure.remove(child)
+    if outputs:
+        node = ET.SubElement(structure, "Outputs")
+        for index in outputs:
+            ET.SubElement(node, "Unknown", index=str(index), dependencies="")
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def build_fmu(script: Path, package: Path, dest: Path) -> Path:
+    """Build one FMU from an adapter script, embedding the ``ehsfmu`` package."""
+    from pythonfmu import FmuBuilder
+
+    with tempfile.TemporaryDirectory(prefix="ehsfmu_build_") as tmp:
+        staged = Path(tmp) / "ehsfmu"
+        staged.mkdir()
+        for module in FMU_RUNTIME_MODULES:
+            shutil.copy2(package / f"{module}.py", staged)
+        built = FmuBuilder.build_FMU(script, dest=Path(tmp), project_files=[staged],
+                                     needsExecutionTool=False)
+        target = dest / built.name
+        units = _load_units(script)
+        with zipfile.ZipFile(built) as source, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as out:
+            for item in source.infolist():
+                data = source.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    data = complete_model_description(data, units)
+                out.writestr(item.filename, data)
+    return target
+
+
+def build_all(root: Path, fmus_only: bool = False) -> list[Path]:
+    """Build every FMU into ``root/fmus`` and, unless ``fmus_only``, every SSP into ``root/ssp``."""
+    from .ssp import pack_ssp
+
+    fmu_dir = root / "fmus"
+    package = Path(__file__).resolve().parent
+    sys.path.insert(0, str(package.parent))
+    built = [build_fmu(fmu_dir / f"{name}.py", package, fmu_dir) for name in FMU_SCRIPTS]
+    if not fmus_only:
+        for ssd in sorted((root / "ssp").glob("*.ssd")):
+            built.append(pack_ssp(ssd, fmu_dir, ssd.with_suffix(".ssp")))
+    return built

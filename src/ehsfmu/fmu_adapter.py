@@ -1,0 +1,83 @@
+"""Helpers shared by the pythonfmu adapters in ``fmus/``: variables from parameter dataclasses.
+
+This is the only module of the package that imports pythonfmu. It turns the fields
+of a parameter dataclass into FMI parameters (start value, description and unit
+from the field), and rebuilds the dataclass from the values the importer set, so
+that the dataclass stays the single source of defaults and of allowed ranges.
+"""
+from __future__ import annotations
+
+from dataclasses import fields, is_dataclass
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+from .parameters import describe_range
+
+__all__ = ["FmuVariables"]
+
+
+class FmuVariables:
+    """Registers a slave's variables and keeps their units for the model description.
+
+    Parameters
+    ----------
+    slave : pythonfmu.Fmi2Slave
+        The slave being built; signals are stored as its attributes.
+    """
+
+    def __init__(self, slave):
+        self.slave = slave
+        self.units: dict[str, str] = {}
+        self.values: dict[str, object] = {}
+
+    def signal(self, name: str, causality: str, unit: str, description: str, start: float = 0.0):
+        """Register a real input or output stored as ``slave.<name>``."""
+        setattr(self.slave, name, float(start))
+        kind = Fmi2Causality.input if causality == "input" else Fmi2Causality.output
+        extra = {"initial": Fmi2Initial.exact} if causality == "output" else {}
+        self.slave.register_variable(Real(name, causality=kind, variability=Fmi2Variability.continuous,
+                                          description=description, **extra))
+        self.units[name] = unit
+
+    def parameters(self, defaults) -> None:
+        """Register every field of ``defaults`` (nested dataclasses flattened) as a parameter."""
+        for f in fields(defaults):
+            value = getattr(defaults, f.name)
+            if is_dataclass(value):
+                self.parameters(value)
+                continue
+            meta = f.metadata
+            self.values[f.name] = value
+            description = f"{meta['description']} (allowed {describe_range(meta)})"
+            getter = (lambda n=f.name: self.values[n])
+            setter = (lambda v, n=f.name: self.values.__setitem__(n, v))
+            if isinstance(value, bool):
+                variable = Boolean(f.name, causality=Fmi2Causality.parameter,
+                                   variability=Fmi2Variability.fixed, description=description,
+                                   getter=getter, setter=setter)
+            elif isinstance(value, int):
+                variable = Integer(f.name, causality=Fmi2Causality.parameter,
+                                   variability=Fmi2Variability.fixed, description=description,
+                                   getter=getter, setter=setter)
+            else:
+                variable = Real(f.name, causality=Fmi2Causality.parameter,
+                                variability=Fmi2Variability.fixed, description=description,
+                                getter=getter, setter=setter)
+                self.units[f.name] = meta["unit"]
+            self.slave.register_variable(variable)
+
+    def build(self, cls):
+        """The dataclass ``cls`` with the current parameter values (validated by its constructor)."""
+        kwargs = {}
+        for f in fields(cls):
+            nested = f.default_factory() if callable(f.default_factory) else None
+            if is_dataclass(nested):
+                kwargs[f.name] = self.build(type(nested))
+            else:
+                kwargs[f.name] = self.values[f.name]
+        return cls(**kwargs)
+
+    def fail(self, error: Exception) -> None:
+        """Log ``error`` as an FMI error message (visible to the importer's logger)."""
+        self.slave.log(f"{type(error).__name__}: {error}", Fmi2Status.error)

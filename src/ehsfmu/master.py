@@ -1,0 +1,388 @@
+r"""Fixed-step co-simulation master for SSP packages, on fmpy's FMI 2.0 co-simulation API.
+
+The master knows no model: it reads the SSD (components, connections, parameter
+bindings, default experiment), instantiates each component's FMU, applies the
+parameters, and moves values along the connections.
+
+Time grid: :math:`t_k = t_0 + k\,h`, :math:`k = 0, \ldots, N` with
+:math:`N = \mathrm{round}((t_{end} - t_0)/h)`; every FMU is stepped from :math:`t_k`
+with step :math:`h`, and every connector is recorded at every :math:`t_k`.
+
+Algorithms (per communication step :math:`t_k \to t_{k+1}`):
+
+``gauss-seidel`` (default)
+    Components step one after the other; just before a component steps, its inputs
+    are set from the newest outputs of their sources (those that already stepped give
+    values at :math:`t_{k+1}`, the others at :math:`t_k`). The order is a topological
+    order of the connections; where connections form a loop, the component with the
+    fewest connected inputs steps first (a plant before the controller that consumes
+    its outputs), ties broken by SSD order. With the project's system this is
+    reference, plant, controller: the plant integrates over the step with the
+    voltage held from :math:`t_k`, then the controller sees force and reference at
+    :math:`t_{k+1}`.
+``jacobi``
+    All inputs are set from the outputs at :math:`t_k`, then all components step.
+
+Initialization follows the same order: each component leaves initialization mode
+after its inputs have been set from the outputs of the components before it.
+"""
+from __future__ import annotations
+
+import shutil
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .ssp import SspError, SystemDescription, read_ssp
+
+__all__ = ["CoSimulationError", "ParameterError", "CoSimulation", "simulate_ssp", "write_csv",
+           "gauss_seidel_order"]
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+class CoSimulationError(RuntimeError):
+    """An FMU failed during the run; :attr:`result` holds the rows up to the failure."""
+
+    def __init__(self, message: str, component: str | None = None, time: float | None = None,
+                 result: np.ndarray | None = None):
+        super().__init__(message)
+        self.component = component
+        self.time = time
+        self.result = result
+
+
+class ParameterError(ValueError):
+    """A parameter assignment names an unknown variable or has a value of the wrong type."""
+
+
+def gauss_seidel_order(system: SystemDescription) -> list[str]:
+    """Stepping order of the components for Gauss-Seidel (see module docstring)."""
+    names = [c.name for c in system.components]
+    feeders = {n: set() for n in names}
+    connected_inputs = {n: 0 for n in names}
+    for c in system.connections:
+        if c.start_element != c.end_element:
+            feeders[c.end_element].add(c.start_element)
+        connected_inputs[c.end_element] += 1
+    order: list[str] = []
+    remaining = list(names)
+    while remaining:
+        ready = [n for n in remaining if feeders[n] <= set(order)]
+        if not ready:
+            ready = [min(remaining, key=lambda n: (connected_inputs[n], names.index(n)))]
+        order.append(ready[0])
+        remaining.remove(ready[0])
+    return order
+
+
+@dataclass
+class _Instance:
+    name: str
+    fmu: object
+    log: list
+    output_refs: list
+    output_names: list
+    input_refs: list
+    input_names: list
+
+
+def _parse_value(kind: str, text: str, label: str):
+    try:
+        if kind == "Real":
+            return float(text)
+        if kind == "Integer":
+            return int(text)
+        if kind == "Boolean":
+            lowered = str(text).strip().lower()
+            if lowered in ("1", "true"):
+                return True
+            if lowered in ("0", "false"):
+                return False
+            raise ValueError
+    except ValueError:
+        pass
+    else:
+        if kind in ("Real", "Integer", "Boolean"):
+            raise ParameterError(f"{label}: unsupported type {kind}")
+    raise ParameterError(f"{label} = {text!r} is not a valid {kind}")
+
+
+class CoSimulation:
+    """A loaded system, ready to run.
+
+    Parameters
+    ----------
+    ssp : path
+        The ``.ssp`` package.
+    scenario : str, optional
+        Name of an ``.ssv`` parameter set in the package (default: the SSD's bindings).
+    parameters : dict, optional
+        ``{"component.variable": value}`` applied after the SSP's parameter bindings.
+    """
+
+    def __init__(self, ssp, scenario: str | None = None, parameters: dict | None = None):
+        self.system = read_ssp(ssp, scenario)
+        self.parameters = dict(parameters or {})
+        self._workdir = Path(tempfile.mkdtemp(prefix="ehsfmu_cosim_"))
+        self._model_descriptions = {}
+        with zipfile.ZipFile(self.system.path) as archive:
+            for component in self.system.components:
+                self._model_descriptions[component.name] = self._read_fmu(archive, component)
+        self._check_parameters()
+
+    def _read_fmu(self, archive, component):
+        from fmpy import extract, read_model_description
+
+        fmu_path = self._workdir / f"{component.name}.fmu"
+        with archive.open(component.source) as source, open(fmu_path, "wb") as target:
+            shutil.copyfileobj(source, target)
+        try:
+            description = read_model_description(str(fmu_path))
+        except Exception as error:
+            raise SspError(f"{self.system.path.name}: component {component.name!r}: "
+                           f"{component.source} is not a valid FMU: {error}") from None
+        if description.coSimulation is None:
+            raise SspError(f"{component.source} does not support FMI 2.0 co-simulation")
+        unzipped = extract(str(fmu_path), unzipdir=str(self._workdir / component.name))
+        variables = {v.name: v for v in description.modelVariables}
+        for connector, kind in component.connectors.items():
+            variable = variables.get(connector)
+            if variable is None:
+                raise SspError(f"{self.system.path.name}: connector {component.name}.{connector} "
+                               f"does not exist in {component.source}")
+            if kind in ("input", "output", "parameter") and variable.causality != kind:
+                raise SspError(f"{self.system.path.name}: connector {component.name}.{connector} is "
+                               f"{kind} in the SSD but {variable.causality} in {component.source}")
+        return description, unzipped, variables
+
+    def _check_parameters(self):
+        for c in self.system.connections:
+            start_type = self._model_descriptions[c.start_element][2][c.start_connector].type
+            end_type = self._model_descriptions[c.end_element][2][c.end_connector].type
+            if start_type != end_type or start_type != "Real":
+                raise SspError(f"connection {c.start_element}.{c.start_connector} ({start_type}) -> "
+                               f"{c.end_element}.{c.end_connector} ({end_type}): only Real-to-Real "
+                               "connections are supported")
+        self._assignments = {c.name: {} for c in self.system.components}
+        for component in self.system.components:
+            for name, (kind, text) in component.parameters.items():
+                self._assign(component.name, name, text, f"{self.system.scenario}.ssv: {component.name}.{name}")
+        for key, value in self.parameters.items():
+            if "." not in key:
+                raise ParameterError(f"parameter {key!r}: expected component.variable")
+            component, name = key.split(".", 1)
+            if component not in self._assignments:
+                raise ParameterError(f"parameter {key!r}: no component {component!r} (components: "
+                                     f"{', '.join(self._assignments)})")
+            self._assign(component, name, value, key)
+
+    def _assign(self, component, name, value, label):
+        variables = self._model_descriptions[component][2]
+        variable = variables.get(name)
+        if variable is None or variable.causality not in ("parameter", "input"):
+            choices = sorted(v.name for v in variables.values() if v.causality in ("parameter", "input"))
+            raise ParameterError(f"{label}: {component} has no parameter or input {name!r} "
+                                 f"(it has: {', '.join(choices)})")
+        self._assignments[component][name] = (variable, _parse_value(variable.type, value, label)
+                                              if isinstance(value, str) else value)
+
+    @property
+    def columns(self) -> list[str]:
+        """Recorded columns, ``component.connector`` for every input and output connector."""
+        return [f"{c.name}.{n}" for c in self.system.components
+                for n, kind in c.connectors.items() if kind in ("input", "output")]
+
+    def run(self, step: float | None = None, stop: float | None = None,
+            algorithm: str = "gauss-seidel", start: float | None = None) -> np.ndarray:
+        """Co-simulate and return a structured array with ``time`` and every connector.
+
+        Raises
+        ------
+        CoSimulationError
+            If an FMU fails; its ``result`` holds the rows recorded up to the failure.
+        """
+        from fmpy.fmi2 import FMU2Slave
+
+        if algorithm not in ALGORITHMS:
+            raise ValueError(f"algorithm {algorithm!r}: choose one of {', '.join(ALGORITHMS)}")
+        t0 = self.system.start_time if start is None else float(start)
+        h = step if step is not None else (self.system.step_size or 1e-4)
+        t_end = stop if stop is not None else (self.system.stop_time or 10.0)
+        if not (np.isfinite(h) and h > 0):
+            raise ValueError(f"step = {h!r} is invalid: allowed range > 0")
+        if not (np.isfinite(t_end) and t_end > t0):
+            raise ValueError(f"stop = {t_end!r} is invalid: must be finite and > start time {t0!r}")
+        n_steps = int(round((t_end - t0) / h))
+        if n_steps < 1 or abs(t0 + n_steps * h - t_end) > 1e-9 * max(1.0, abs(t_end)):
+            raise ValueError(f"stop - start = {t_end - t0!r} s is not a whole number of steps of {h!r} s")
+
+        columns = self.columns
+        dtype = [("time", "f8")] + [(c, "f8") for c in columns]
+        result = np.zeros(n_steps + 1, dtype=dtype)
+        plain = result.view(np.float64).reshape(n_steps + 1, len(dtype))
+
+        order = (gauss_seidel_order(self.system) if algorithm == "gauss-seidel"
+                 else [c.name for c in self.system.components])
+        instances = {}
+        try:
+            for component in self.system.components:
+                description, unzipped, variables = self._model_descriptions[component.name]
+                log: list = []
+
+                def logger(env, instance_name, status, category, message, log=log):
+                    log.append((status, category.decode(errors="replace") if isinstance(category, bytes)
+                                else category, message.decode(errors="replace")
+                                if isinstance(message, bytes) else message))
+
+                fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipped,
+                                modelIdentifier=description.coSimulation.modelIdentifier,
+                                instanceName=component.name)
+                inputs = component.connector_names("input")
+                outputs = component.connector_names("output")
+                instances[component.name] = _Instance(
+                    component.name, fmu, log,
+                    [variables[n].valueReference for n in outputs], outputs,
+                    [variables[n].valueReference for n in inputs], inputs)
+                fmu.instantiate(loggingOn=True, callbacks=_callbacks(logger))
+                fmu.setupExperiment(startTime=t0, stopTime=t_end)
+            for name, instance in instances.items():
+                self._call(instance, t0, "enterInitializationMode", instance.fmu.enterInitializationMode)
+                self._apply_parameters(instance, t0)
+
+            # value of each output, by (component, connector), as last read
+            current: dict[tuple[str, str], float] = {}
+            feeds = {name: [] for name in instances}
+            for c in self.system.connections:
+                feeds[c.end_element].append((instances[c.end_element].input_names.index(c.end_connector),
+                                             (c.start_element, c.start_connector), c.factor, c.offset))
+            input_values = {name: np.array(instance.fmu.getReal(instance.input_refs)) if instance.input_refs
+                            else np.zeros(0) for name, instance in instances.items()}
+
+            def read_outputs(instance):
+                if instance.output_refs:
+                    for n, v in zip(instance.output_names, instance.fmu.getReal(instance.output_refs)):
+                        current[(instance.name, n)] = v
+
+            def write_inputs(instance, time):
+                if not feeds[instance.name]:
+                    return
+                values = input_values[instance.name]
+                for index, source, factor, offset in feeds[instance.name]:
+                    values[index] = factor * current[source] + offset
+                self._call(instance, time, "setReal",
+                           lambda: instance.fmu.setReal(instance.input_refs, list(values)))
+
+            for instance in instances.values():
+                read_outputs(instance)
+            for name in order:
+                instance = instances[name]
+                write_inputs(instance, t0)
+                self._call(instance, t0, "exitInitializationMode", instance.fmu.exitInitializationMode)
+                read_outputs(instance)
+            slots = [(instances[c.split(".", 1)[0]], c.split(".", 1)[1]) for c in columns]
+
+            def record(row, time):
+                plain[row, 0] = time
+                for j, (instance, connector) in enumerate(slots, start=1):
+                    if connector in instance.output_names:
+                        plain[row, j] = current[(instance.name, connector)]
+                    else:
+                        plain[row, j] = input_values[instance.name][instance.input_names.index(connector)]
+
+            record(0, t0)
+            stepping = [instances[n] for n in order]
+            for k in range(n_steps):
+                t = t0 + k * h
+                if algorithm == "gauss-seidel":
+                    for instance in stepping:
+                        write_inputs(instance, t)
+                        self._call(instance, t, "doStep", lambda i=instance: i.fmu.doStep(t, h))
+                        read_outputs(instance)
+                else:
+                    for instance in stepping:
+                        write_inputs(instance, t)
+                    for instance in stepping:
+                        self._call(instance, t, "doStep", lambda i=instance: i.fmu.doStep(t, h))
+                    for instance in stepping:
+                        read_outputs(instance)
+                record(k + 1, t0 + (k + 1) * h)
+                self._rows = k + 2
+        except CoSimulationError as error:
+            rows = getattr(self, "_rows", 1)
+            error.result = result[:rows].copy()
+            raise
+        finally:
+            for instance in instances.values():
+                try:
+                    instance.fmu.terminate()
+                except Exception:
+                    pass
+                try:
+                    instance.fmu.freeInstance()
+                except Exception:
+                    pass
+        return result
+
+    def _apply_parameters(self, instance, time):
+        for name, (variable, value) in self._assignments[instance.name].items():
+            setter = {"Real": instance.fmu.setReal, "Integer": instance.fmu.setInteger,
+                      "Boolean": instance.fmu.setBoolean}.get(variable.type)
+            if setter is None:
+                raise ParameterError(f"{instance.name}.{name}: unsupported type {variable.type}")
+            self._call(instance, time, f"set {name}",
+                       lambda: setter([variable.valueReference], [value]))
+
+    @staticmethod
+    def _call(instance, time, what, function):
+        try:
+            return function()
+        except Exception as error:
+            messages = [m for status, category, m in instance.log if status >= 2 or "rror" in str(category)]
+            detail = messages[-1] if messages else str(error)
+            instance.log.clear()
+            raise CoSimulationError(f"{instance.name} failed in {what} at t = {time:.6g} s: {detail}",
+                                    component=instance.name, time=time) from None
+
+    def close(self):
+        shutil.rmtree(self._workdir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _callbacks(logger):
+    """FMI callbacks that route the FMU's log messages to ``logger`` instead of stdout."""
+    from ctypes import byref
+
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    from fmpy import calloc, free
+    from fmpy.logging import addLoggerProxy
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(byref(callbacks))
+    return callbacks
+
+
+def simulate_ssp(ssp, scenario=None, parameters=None, step=None, stop=None,
+                 algorithm="gauss-seidel") -> np.ndarray:
+    """Load, run and release a system in one call; see :class:`CoSimulation`."""
+    with CoSimulation(ssp, scenario, parameters) as cosim:
+        return cosim.run(step=step, stop=stop, algorithm=algorithm)
+
+
+def write_csv(result: np.ndarray, path) -> None:
+    """Write a result with header ``time,component.variable,...`` (full float precision)."""
+    header = ",".join(result.dtype.names)
+    np.savetxt(path, result.view(np.float64).reshape(len(result), -1), delimiter=",",
+               header=header, comments="", fmt="%.17g")

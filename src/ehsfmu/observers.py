@@ -1,0 +1,74 @@
+r"""High-gain observer of the force loop, eq. (6)-(8).
+
+The gain vector follows from the algebraic Lyapunov equation (7),
+
+.. math::
+
+    P + A^TP + PA - C^TC = 0,\qquad
+    A = \begin{bmatrix}0&1&0\\0&0&1\\0&0&0\end{bmatrix},\ C = [1\ 0\ 0],
+
+whose solution gives :math:`P^{-1}C^T = [3\ 3\ 1]^T` (the binomial coefficients
+:math:`C_3^p`). Eq. (7) is the Lyapunov equation of :math:`A + I/2`:
+:math:`(A + \tfrac12 I)^TP + P(A + \tfrac12 I) = C^TC`, solved here with numpy alone
+(the FMUs run where only numpy is installed) by vectorisation,
+:math:`(I\otimes M^T + M^T\otimes I)\,\mathrm{vec}P = \mathrm{vec}(C^TC)`.
+
+With :math:`\Lambda = \mathrm{diag}[1, 1, k_s/m]` and
+:math:`\Delta_\varepsilon = \mathrm{diag}[1, \varepsilon, \varepsilon^2]`, the
+correction of eq. (6), :math:`\frac1\varepsilon\Lambda^{+}\Delta_\varepsilon^{-1}P^{-1}C^T`,
+is the gain vector :math:`\theta = [3/\varepsilon,\ 3/\varepsilon^2,\ m/(k_s\varepsilon^3)]`
+of the observer (8):
+
+.. math::
+
+    \dot{\hat x}_1 = \hat x_2 + \theta_1(y - \hat x_1),\quad
+    \dot{\hat x}_2 = -\frac{k_s}{m}\hat x_1 - \frac{c}{m}\hat x_2 + \frac{k_s}{m}\hat x_3 + \theta_2(y - \hat x_1),
+
+    \dot{\hat x}_3 = -g_1(\hat x_1)\hat x_2 + g_2(\hat x_1)u + \theta_3(y - \hat x_1).
+
+Its estimation error has a triple pole at :math:`-1/\varepsilon` when the model is exact.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .parameters import ActuatorParameters
+from .plant import coupling_gains
+
+__all__ = ["lyapunov_gain_vector", "high_gain_observer_gains", "high_gain_observer_rhs"]
+
+_A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+_C = np.array([[1.0, 0.0, 0.0]])
+
+
+def lyapunov_gain_vector() -> np.ndarray:
+    """:math:`P^{-1}C^T` from the Lyapunov equation (7); equals ``[3, 3, 1]``."""
+    shifted = _A + 0.5 * np.eye(3)
+    n = shifted.shape[0]
+    operator = np.kron(np.eye(n), shifted.T) + np.kron(shifted.T, np.eye(n))
+    # vec() stacks columns, hence the Fortran order.
+    vec_p = np.linalg.solve(operator, (_C.T @ _C).reshape(-1, order="F"))
+    P = vec_p.reshape(n, n, order="F")
+    return np.linalg.solve(P, _C.T).ravel()
+
+
+def high_gain_observer_gains(eps: float, p: ActuatorParameters) -> tuple[float, float, float]:
+    """Gains :math:`\\theta` of eq. (8) for bandwidth parameter ``eps`` [s]."""
+    if not eps > 0.0:
+        raise ValueError(f"eps = {eps!r} is invalid: allowed range > 0")
+    base = lyapunov_gain_vector()
+    left_inverse = np.array([1.0, 1.0, p.m / p.ks])
+    delta_inv = np.array([1.0, 1.0 / eps, 1.0 / eps ** 2])
+    return tuple(float(g) for g in left_inverse * delta_inv * base / eps)
+
+
+def high_gain_observer_rhs(t: float, xhat, y: float, u: float, p: ActuatorParameters,
+                           gains: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Right-hand side of the observer (8) for measurement ``y`` [N] and input ``u`` [V]."""
+    x1, x2, x3 = xhat
+    g1_, g2_ = coupling_gains(x1, p)
+    innovation = y - x1
+    ks_m = p.ks / p.m
+    return (x2 + gains[0] * innovation,
+            -ks_m * x1 - p.c / p.m * x2 + ks_m * x3 + gains[1] * innovation,
+            -g1_ * x2 + g2_ * u + gains[2] * innovation)

@@ -1,0 +1,188 @@
+r"""Parameter sets of the models, with units, ranges and the paper's defaults.
+
+Every model of the package takes one frozen dataclass defined here; the FMUs read
+their start values, units, descriptions and allowed ranges from the same fields, so
+this module is the single source of defaults.
+
+Values are those of Sec. V-A of the paper (taken from its reference [26]):
+
+.. math::
+
+    \beta_e = 1.5\cdot10^9\ \mathrm{Pa},\quad K = 3.7\cdot10^{-6}\ \mathrm{m^3/(s\,V)},\quad
+    A_1 = 2.463\cdot10^{-3}\ \mathrm{m^2},\quad A_2 = 1.455\cdot10^{-3}\ \mathrm{m^2},
+
+    V_{01} = 3.079\cdot10^{-4}\ \mathrm{m^3},\quad V_{02} = 1.820\cdot10^{-4}\ \mathrm{m^3},\quad
+    m = 6\ \mathrm{kg},\quad c = 500\ \mathrm{N\,s/m},\quad k_s = 1.206\cdot10^5\ \mathrm{N/m},
+
+and the flow factor :math:`\gamma = A_1/A_2` (eq. (3)). The controller defaults are
+:math:`\varepsilon = 0.01`, :math:`a = 10`, :math:`\Gamma = 1000`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+__all__ = [
+    "ActuatorParameters",
+    "PlantParameters",
+    "ControllerParameters",
+    "ReferenceParameters",
+    "SWITCHING_LAWS",
+    "REFERENCE_MODES",
+    "validate",
+    "describe_range",
+]
+
+#: Switching terms of the sliding-mode law, by the integer code the FMU uses.
+SWITCHING_LAWS = {0: "linear", 1: "sign", 2: "saturation"}
+#: Reference signal shapes, by the integer code the FMU uses.
+REFERENCE_MODES = {0: "sine", 1: "step"}
+
+
+def _field(default: Any, unit: str, description: str, *, low: float | None = None,
+           low_open: bool = True, high: float | None = None, finite: bool = True,
+           choices: dict | None = None):
+    """A dataclass field whose metadata carries unit, description and allowed range."""
+    return field(default=default, metadata=dict(
+        unit=unit, description=description, low=low, low_open=low_open,
+        high=high, finite=finite, choices=choices))
+
+
+def describe_range(meta: dict) -> str:
+    """The allowed range of a field, in words, for error messages and documentation."""
+    if meta.get("choices"):
+        return "one of " + ", ".join(f"{k} ({v})" for k, v in meta["choices"].items())
+    low, high = meta.get("low"), meta.get("high")
+    parts = []
+    if low is not None:
+        parts.append(f"{'>' if meta.get('low_open', True) else '>='} {low:g}")
+    if high is not None:
+        parts.append(f"<= {high:g}")
+    text = " and ".join(parts) if parts else "any value"
+    return f"{text}, finite" if meta.get("finite", True) else text
+
+
+def validate(params: Any, prefix: str = "") -> None:
+    """Check every field of a parameter dataclass against its declared range.
+
+    Raises
+    ------
+    ValueError
+        Naming the first offending field, its value and the allowed range.
+    """
+    for f in fields(params):
+        value = getattr(params, f.name)
+        name = prefix + f.name
+        if hasattr(value, "__dataclass_fields__"):
+            validate(value, prefix=f"{name}.")
+            continue
+        meta = f.metadata
+        if meta.get("choices") is not None:
+            if value not in meta["choices"]:
+                raise ValueError(f"{name} = {value!r} is invalid: allowed {describe_range(meta)}")
+            continue
+        if isinstance(value, bool):
+            continue
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} = {value!r} is not a number") from None
+        bad = math.isnan(number) or (meta.get("finite", True) and math.isinf(number))
+        low, high = meta.get("low"), meta.get("high")
+        if low is not None:
+            bad = bad or (number <= low if meta.get("low_open", True) else number < low)
+        if high is not None:
+            bad = bad or number > high
+        if bad:
+            raise ValueError(f"{name} = {value!r} is invalid: allowed range {describe_range(meta)}")
+
+
+@dataclass(frozen=True)
+class ActuatorParameters:
+    """Physical parameters of the single-rod actuator and its spring load, eq. (1)-(4)."""
+
+    beta_e: float = _field(1.5e9, "Pa", "effective bulk modulus of the oil", low=0.0)
+    K: float = _field(3.7e-6, "m3/(s.V)", "flow gain of the servo valve", low=0.0)
+    A1: float = _field(2.463e-3, "m2", "head-side piston area", low=0.0)
+    A2: float = _field(1.455e-3, "m2", "rod-side piston area", low=0.0)
+    V01: float = _field(3.079e-4, "m3", "head-side chamber volume at L = 0", low=0.0)
+    V02: float = _field(1.820e-4, "m3", "rod-side chamber volume at L = 0", low=0.0)
+    m: float = _field(6.0, "kg", "mass of the moving parts", low=0.0)
+    c: float = _field(500.0, "N.s/m", "viscous damping coefficient", low=0.0, low_open=False)
+    ks: float = _field(1.206e5, "N/m", "stiffness of the spring load", low=0.0)
+
+    def __post_init__(self):
+        validate(self)
+
+    @property
+    def gamma(self) -> float:
+        """Flow factor :math:`\\gamma = A_1/A_2` of eq. (3) [-]."""
+        return self.A1 / self.A2
+
+    @property
+    def force_limits(self) -> tuple[float, float]:
+        """Open interval of spring force [N] inside which both chamber volumes are positive."""
+        return (-self.ks * self.V01 / self.A1, self.ks * self.V02 / self.A2)
+
+
+@dataclass(frozen=True)
+class PlantParameters:
+    """The plant: the actuator, its initial state, valve limit and integration step."""
+
+    actuator: ActuatorParameters = field(default_factory=ActuatorParameters)
+    L0: float = _field(0.0, "m", "initial rod displacement")
+    v0: float = _field(0.0, "m/s", "initial rod velocity")
+    P1_0: float = _field(0.0, "Pa", "initial head-side pressure (relative)")
+    P2_0: float = _field(0.0, "Pa", "initial rod-side pressure (relative)")
+    saturate_valve: bool = _field(False, "", "clip the valve voltage to +-Vmax")
+    Vmax: float = _field(10.0, "V", "valve input range, used when saturate_valve is set", low=0.0)
+    max_step: float = _field(1e-4, "s", "largest internal RK4 step (sub-steps a longer communication step)", low=0.0)
+
+    def __post_init__(self):
+        validate(self)
+        low, high = self.actuator.force_limits
+        force = self.actuator.ks * self.L0
+        if not low < force < high:
+            raise ValueError(f"L0 = {self.L0!r} is invalid: allowed range "
+                             f"{low / self.actuator.ks:g} < L0 < {high / self.actuator.ks:g} m "
+                             "(both chamber volumes positive)")
+
+
+@dataclass(frozen=True)
+class ControllerParameters:
+    """High-gain observer (8) and sliding-mode law (22), with their nominal plant model."""
+
+    nominal: ActuatorParameters = field(default_factory=ActuatorParameters)
+    eps: float = _field(0.01, "s", "observer bandwidth parameter epsilon, eq. (8)", low=0.0)
+    a: float = _field(10.0, "1/s", "sliding-surface parameter a, eq. (13)", low=0.0)
+    Gamma: float = _field(1000.0, "1/s", "gain of the linear switching term Gamma*s, eq. (16)",
+                          low=0.0, low_open=False)
+    switching: int = _field(0, "", "switching term", choices=SWITCHING_LAWS)
+    switching_gain: float = _field(5e6, "N/s3", "gain of the sign and saturation switching terms",
+                                   low=0.0, low_open=False)
+    boundary_layer: float = _field(100.0, "N/s2", "boundary-layer width of the saturation term", low=0.0)
+    saturate_output: bool = _field(False, "", "clip the output voltage to +-Vmax")
+    Vmax: float = _field(10.0, "V", "output voltage limit, used when saturate_output is set", low=0.0)
+    xhat1_0: float = _field(0.0, "N", "initial estimate of F")
+    xhat2_0: float = _field(0.0, "N/s", "initial estimate of dF/dt")
+    xhat3_0: float = _field(0.0, "N", "initial estimate of P1*A1 - P2*A2")
+    max_step: float = _field(1e-4, "s", "largest internal RK4 step of the observer", low=0.0)
+
+    def __post_init__(self):
+        validate(self)
+
+
+@dataclass(frozen=True)
+class ReferenceParameters:
+    """Desired force: offset + amplitude*sin(omega*t), or a prefiltered step."""
+
+    mode: int = _field(0, "", "signal shape", choices=REFERENCE_MODES)
+    offset: float = _field(1200.0, "N", "constant part (sine) or initial value (step)")
+    amplitude: float = _field(200.0, "N", "sine amplitude, or step height")
+    omega: float = _field(2.0, "rad/s", "sine angular frequency", low=0.0, low_open=False)
+    step_time: float = _field(0.0, "s", "time of the step", low=0.0, low_open=False)
+    prefilter_bandwidth: float = _field(50.0, "rad/s", "bandwidth of the third-order step prefilter", low=0.0)
+
+    def __post_init__(self):
+        validate(self)
