@@ -103,15 +103,20 @@ def build_fmu(script: Path, package: Path, dest: Path) -> Path:
     return target
 
 
-def build_all(root: Path, fmus_only: bool = False) -> list[Path]:
-    """Build every FMU into ``root/fmus`` and, unless ``fmus_only``, every SSP into ``root/ssp``."""
+def build_all(root: Path, fmus_only: bool = False, out: Path | None = None) -> list[Path]:
+    """Build every FMU into ``out/fmus`` and, unless ``fmus_only``, every SSP into ``out/ssp``.
+
+    ``out`` defaults to the project folder ``root``.
+    """
     from .ssp import pack_ssp
 
-    fmu_dir = root / "fmus"
+    out = root if out is None else Path(out)
+    fmu_dir, ssp_dir = out / "fmus", out / "ssp"
+    fmu_dir.mkdir(parents=True, exist_ok=True)
     package = Path(__file__).resolve().parent
-    sys.path.insert(0, str(package.parent))
-    built = [build_fmu(fmu_dir / f"{name}.py", package, fmu_dir) for name in FMU_SCRIPTS]
+    built = [build_fmu(root / "fmus" / f"{name}.py", package, fmu_dir) for name in FMU_SCRIPTS]
     if not fmus_only:
+        ssp_dir.mkdir(parents=True, exist_ok=True)
         for ssd in sorted((root / "ssp").glob("*.ssd")):
-            built.append(pack_ssp(ssd, fmu_dir, ssd.with_suffix(".ssp")))
+            built.append(pack_ssp(ssd, fmu_dir, ssp_dir / ssd.with_suffix(".ssp").name))
     return built

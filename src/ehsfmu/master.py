@@ -231,13 +231,7 @@ class CoSimulation:
         try:
             for component in self.system.components:
                 description, unzipped, variables = self._model_descriptions[component.name]
-                log: list = []
-
-                def logger(env, instance_name, status, category, message, log=log):
-                    log.append((status, category.decode(errors="replace") if isinstance(category, bytes)
-                                else category, message.decode(errors="replace")
-                                if isinstance(message, bytes) else message))
-
+                log = _log_for(component.name)
                 fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipped,
                                 modelIdentifier=description.coSimulation.modelIdentifier,
                                 instanceName=component.name)
@@ -247,7 +241,7 @@ class CoSimulation:
                     component.name, fmu, log,
                     [variables[n].valueReference for n in outputs], outputs,
                     [variables[n].valueReference for n in inputs], inputs)
-                fmu.instantiate(loggingOn=True, callbacks=_callbacks(logger))
+                fmu.instantiate(loggingOn=True, callbacks=_shared_callbacks())
                 fmu.setupExperiment(startTime=t0, stopTime=t_end)
             for name, instance in instances.items():
                 self._call(instance, t0, "enterInitializationMode", instance.fmu.enterInitializationMode)
@@ -341,8 +335,12 @@ class CoSimulation:
         try:
             return function()
         except Exception as error:
-            messages = [m for status, category, m in instance.log if status >= 2 or "rror" in str(category)]
-            detail = messages[-1] if messages else str(error)
+            # The model's own error message comes before the wrapper's generic fatal one.
+            by_status = {}
+            for status, _, message in instance.log:
+                by_status.setdefault(status, []).append(message)
+            messages = by_status.get(3) or by_status.get(2) or by_status.get(4) or [str(error)]
+            detail = "; ".join(messages)
             instance.log.clear()
             raise CoSimulationError(f"{instance.name} failed in {what} at t = {time:.6g} s: {detail}",
                                     component=instance.name, time=time) from None
@@ -357,21 +355,41 @@ class CoSimulation:
         self.close()
 
 
-def _callbacks(logger):
-    """FMI callbacks that route the FMU's log messages to ``logger`` instead of stdout."""
-    from ctypes import byref
+_LOGS: dict[str, list] = {}
+_CALLBACKS = None
 
-    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-    from fmpy import calloc, free
-    from fmpy.logging import addLoggerProxy
 
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    addLoggerProxy(byref(callbacks))
-    return callbacks
+def _log_for(instance_name: str) -> list:
+    """A fresh message list for ``instance_name``, filled by the shared logger callback."""
+    _LOGS[instance_name] = []
+    return _LOGS[instance_name]
+
+
+def _shared_callbacks():
+    """One set of FMI callbacks for every instance: fmpy's native logger proxy keeps a
+    single Python logger per process, so messages are routed by instance name."""
+    global _CALLBACKS
+    if _CALLBACKS is None:
+        from ctypes import byref
+
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.logging import addLoggerProxy
+
+        def logger(environment, instance_name, status, category, message):
+            name = instance_name.decode(errors="replace") if instance_name else ""
+            _LOGS.setdefault(name, []).append(
+                (status, category.decode(errors="replace") if category else "",
+                 message.decode(errors="replace") if message else ""))
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(callbacks))
+        _CALLBACKS = callbacks
+    return _CALLBACKS
 
 
 def simulate_ssp(ssp, scenario=None, parameters=None, step=None, stop=None,

@@ -1,0 +1,161 @@
+"""Command line: ``ehsfmu build | simulate | figures``.
+
+Every user error (bad argument, unknown parameter, invalid value, missing or broken
+package, an FMU failing during the run) ends the program with exit status 2 (usage)
+or 1 (run) and one line on stderr; the rows computed before a run failed are still
+written to the requested CSV.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+__all__ = ["main"]
+
+DEFAULT_SSP = Path("ssp") / "EHSForceControl.ssp"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _assignment(text: str) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    if not sep or "." not in key or not value:
+        raise argparse.ArgumentTypeError(f"--set {text!r}: expected component.parameter=value")
+    return key.strip(), value.strip()
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid: allowed range > 0, finite")
+    return value
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="ehsfmu", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    build = commands.add_parser("build", help="build the FMUs into fmus/ and the SSP packages into ssp/")
+    build.add_argument("--root", type=Path, default=Path("."), help="project folder (default: current)")
+
+    simulate = commands.add_parser("simulate", help="co-simulate an SSP package")
+    simulate.add_argument("ssp", type=Path, help="the .ssp package")
+    simulate.add_argument("--scenario", help="parameter set (.ssv) of the package to apply")
+    simulate.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
+                          metavar="COMPONENT.PARAM=VALUE", help="override a parameter (repeatable)")
+    simulate.add_argument("--step", type=_positive, help="communication step [s] (default: the SSD's)")
+    simulate.add_argument("--stop", type=_positive, help="stop time [s] (default: the SSD's)")
+    simulate.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
+    simulate.add_argument("--output", type=Path, help="CSV file for every connector")
+    simulate.add_argument("--plot", type=Path, help="PNG file with force, error and voltage")
+
+    figures = commands.add_parser("figures", help="write the paper's figures and the metrics table")
+    figures.add_argument("--ssp", type=Path, default=DEFAULT_SSP, help=f"package (default: {DEFAULT_SSP})")
+    figures.add_argument("--outdir", type=Path, default=Path("figures"))
+    figures.add_argument("--step", type=_positive, default=1e-4, help="communication step [s]")
+    figures.add_argument("--stop", type=_positive, default=10.0, help="stop time [s]")
+    return parser
+
+
+def _plot(result, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = result.dtype.names
+    time = result["time"]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    if "reference.F_ref" in names:
+        axes[0].plot(time, result["reference.F_ref"], "k--", lw=1, label="reference.F_ref")
+    if "plant.F" in names:
+        axes[0].plot(time, result["plant.F"], label="plant.F")
+    axes[0].set_ylabel("force [N]")
+    axes[0].legend()
+    if "reference.F_ref" in names and "plant.F" in names:
+        axes[1].plot(time, result["reference.F_ref"] - result["plant.F"])
+    axes[1].set_ylabel("error [N]")
+    if "controller.Vin" in names:
+        axes[2].plot(time, result["controller.Vin"])
+    axes[2].set(ylabel="Vin [V]", xlabel="t [s]")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _simulate(args) -> int:
+    from .master import CoSimulation, CoSimulationError, write_csv
+    from .metrics import tracking_metrics
+
+    with CoSimulation(args.ssp, args.scenario, dict(args.assignments)) as cosim:
+        try:
+            result = cosim.run(step=args.step, stop=args.stop, algorithm=args.algorithm)
+        except CoSimulationError as error:
+            if args.output is not None and error.result is not None:
+                args.output.parent.mkdir(parents=True, exist_ok=True)
+                write_csv(error.result, args.output)
+            raise
+        scenario = cosim.system.scenario
+    if args.output is not None:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        write_csv(result, args.output)
+    if args.plot is not None:
+        _plot(result, args.plot)
+    names = result.dtype.names
+    print(f"{args.ssp.name}: scenario {scenario}, {len(result) - 1} steps of "
+          f"{result['time'][1] - result['time'][0]:g} s, {args.algorithm}")
+    if {"reference.F_ref", "plant.F", "controller.Vin"} <= set(names) and result["time"][-1] >= 2.0:
+        m = tracking_metrics(result["time"], result["reference.F_ref"], result["plant.F"],
+                             result["controller.Vin"])
+        print(f"max |e| after 2 s = {m.max_error:.4g} N, RMS e = {m.rms_error:.4g} N, "
+              f"peak |Vin| = {m.peak_vin:.4g} V, TV(Vin) after 2 s = {m.total_variation_vin:.4g} V")
+    return 0
+
+
+def _figures(args) -> int:
+    from .figures import write_figures
+    from .ssp import SspError
+
+    if not args.ssp.is_file():
+        raise SspError(f"{args.ssp}: no such SSP package (build it with: python build_fmu.py)")
+    for path in write_figures(args.outdir, args.ssp, step=args.step, stop=args.stop,
+                              log=lambda m: print(m, file=sys.stderr)):
+        print(path)
+    return 0
+
+
+def _build(args) -> int:
+    from .build import build_all
+
+    root = args.root.resolve()
+    if not (root / "fmus" / "EHSPlant.py").is_file():
+        raise FileNotFoundError(f"{root}: not the project folder (no fmus/EHSPlant.py)")
+    for path in build_all(root):
+        print(path)
+    return 0
+
+
+def main(argv=None) -> int:
+    from .master import CoSimulationError, ParameterError
+    from .ssp import SspError
+
+    args = _build_parser().parse_args(argv)
+    try:
+        return {"build": _build, "simulate": _simulate, "figures": _figures}[args.command](args)
+    except (SspError, ParameterError, CoSimulationError, FileNotFoundError, ValueError) as error:
+        message = " ".join(str(error).split())
+        print(f"ehsfmu {args.command}: error: {message}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,84 @@
+r"""Tracking metrics of a force-control run.
+
+For a tracking error :math:`e = y_d - F` sampled at :math:`t_k`, over the window
+:math:`t_k \ge t_w` (the paper's transient is over by :math:`t_w = 2` s):
+
+.. math::
+
+    \max|e|,\qquad \mathrm{RMS}\,e = \sqrt{\tfrac1n\textstyle\sum e_k^2},\qquad
+    \mathrm{TV}(V_{in}) = \textstyle\sum_k |V_{in,k+1} - V_{in,k}|,
+
+the peak voltage :math:`\max|V_{in}|` over the whole run, and the time into a
+relative band: the first :math:`t` after which :math:`|e| \le b\,|y_d|` holds to the end.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["TrackingMetrics", "tracking_metrics", "total_variation", "time_into_band", "markdown_table"]
+
+
+def total_variation(signal) -> float:
+    """:math:`\\sum_k |x_{k+1} - x_k|` of a sampled signal."""
+    signal = np.asarray(signal, dtype=float)
+    return float(np.abs(np.diff(signal)).sum())
+
+
+def time_into_band(time, error, reference, band: float = 0.01) -> float:
+    """First time after which :math:`|e| \\le` ``band``·|reference| holds; ``nan`` if it never does."""
+    time, error, reference = (np.asarray(a, dtype=float) for a in (time, error, reference))
+    outside = np.flatnonzero(np.abs(error) > band * np.abs(reference))
+    if outside.size == 0:
+        return float(time[0])
+    if outside[-1] == len(time) - 1:
+        return float("nan")
+    return float(time[outside[-1] + 1])
+
+
+@dataclass(frozen=True)
+class TrackingMetrics:
+    """Metrics of one run; ``window`` is the start of the steady window [s]."""
+
+    max_error: float
+    rms_error: float
+    time_into_1pct: float
+    peak_vin: float
+    total_variation_vin: float
+    window: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def tracking_metrics(time, reference, force, v_in, window: float = 2.0) -> TrackingMetrics:
+    """Metrics of a run sampled at ``time`` (see module docstring)."""
+    time = np.asarray(time, dtype=float)
+    error = np.asarray(reference, dtype=float) - np.asarray(force, dtype=float)
+    v_in = np.asarray(v_in, dtype=float)
+    steady = time >= window - 1e-12
+    if not steady.any():
+        raise ValueError(f"the run ends at {time[-1]:g} s, before the metrics window starts at {window:g} s")
+    return TrackingMetrics(
+        max_error=float(np.abs(error[steady]).max()),
+        rms_error=float(np.sqrt(np.mean(error[steady] ** 2))),
+        time_into_1pct=time_into_band(time, error, reference, 0.01),
+        peak_vin=float(np.abs(v_in).max()),
+        total_variation_vin=total_variation(v_in[steady]),
+        window=window,
+    )
+
+
+def markdown_table(rows: dict[str, TrackingMetrics]) -> str:
+    """A markdown table, one row per named run."""
+    if not rows:
+        return ""
+    window = next(iter(rows.values())).window
+    lines = [f"| run | max \\|e\\| after {window:g} s [N] | RMS e after {window:g} s [N] | time into ±1 % [s] "
+             f"| peak \\|Vin\\| [V] | TV of Vin after {window:g} s [V] |",
+             "|---|---:|---:|---:|---:|---:|"]
+    for name, m in rows.items():
+        lines.append(f"| {name} | {m.max_error:.4g} | {m.rms_error:.4g} | {m.time_into_1pct:.4g} "
+                     f"| {m.peak_vin:.4g} | {m.total_variation_vin:.4g} |")
+    return "\n".join(lines) + "\n"
