@@ -26,7 +26,11 @@ of the observer (8):
 
     \dot{\hat x}_3 = -g_1(\hat x_1)\hat x_2 + g_2(\hat x_1)u + \theta_3(y - \hat x_1).
 
-Its estimation error has a triple pole at :math:`-1/\varepsilon` when the model is exact.
+For the pure integrator chain the error would have a triple pole at :math:`-1/\varepsilon`.
+This plant's oil-column mode (about 2800 rad/s) is faster than :math:`1/\varepsilon`
+for the paper's :math:`\varepsilon = 0.01`: linearised at rest, the error dynamics
+:math:`J - \theta C` have one real pole near :math:`-3/\varepsilon` and keep the
+lightly damped oil-column pair of the plant (tested in ``tests/test_models.py``).
 """
 from __future__ import annotations
 

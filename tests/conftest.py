@@ -1,0 +1,41 @@
+"""Shared fixtures: the project root and the FMUs and SSP built once per session."""
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def root() -> Path:
+    return ROOT
+
+
+@pytest.fixture(scope="session")
+def built(tmp_path_factory) -> Path:
+    """A folder with fmus/*.fmu and ssp/*.ssp built from this checkout."""
+    from ehsfmu.build import build_all
+
+    out = tmp_path_factory.mktemp("built")
+    build_all(ROOT, out=out)
+    return out
+
+
+@pytest.fixture(scope="session")
+def ssp(built) -> Path:
+    return built / "ssp" / "EHSForceControl.ssp"
+
+
+def load_adapter(name: str):
+    """The slave class of ``fmus/<name>.py``, imported as a plain module (no FMU build)."""
+    module_name = f"_adapter_{name}"
+    if module_name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(module_name, ROOT / "fmus" / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[module_name] = module
+        spec.loader.exec_module(module)
+    return getattr(sys.modules[module_name], name)
