@@ -169,15 +169,17 @@ def test_observer_error_poles(eps):
 def test_observer_converges_on_the_true_plant():
     eps = 0.01
     theta = high_gain_observer_gains(eps, P)
-    x, xhat = (0.0, 0.0, 0.0), (50.0, -400.0, 30.0)
-    initial = abs(x[0] - xhat[0])
+
+    def joint(t, state, v_in):
+        x, xhat = state[:3], state[3:]
+        u = plant_input(v_in, x[1], P)
+        return reduced_rhs(t, x, v_in, P) + high_gain_observer_rhs(t, xhat, x[0], u, P, theta)
+
+    state = (0.0, 0.0, 0.0, 50.0, -400.0, 30.0)
     # the oil-column mode in the error decays at about 42 /s only: give it 1 s
     for k in range(10000):
-        v_in = 1.0 + 0.5 * math.sin(20.0 * k * 1e-4)
-        u = plant_input(v_in, x[1], P)
-        x = rk4_advance(reduced_rhs, x, 1e-4, 1, (v_in, P, 0.0, 0.0))
-        xhat = rk4_advance(high_gain_observer_rhs, xhat, 1e-4, 1, (x[0], u, P, theta))
-    assert abs(x[0] - xhat[0]) < 1e-6 * initial
+        state = rk4_advance(joint, state, 1e-4, 1, (1.0 + 0.5 * math.sin(20.0 * k * 1e-4),))
+    assert abs(state[0] - state[3]) < 1e-6 * 50.0
 
 
 # --- control law ----------------------------------------------------------------------------
