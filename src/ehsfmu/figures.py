@@ -101,14 +101,16 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
         top.legend(loc="lower right")
         save(fig, name)
 
-    fig, (full, steady) = plt.subplots(2, 1, figsize=(8, 6))
+    fig, (full, steady, exact) = plt.subplots(3, 1, figsize=(8, 8))
     for run, label in ((cosim3, label_h), (cont3, "continuous")):
         full.plot(run["time"], run["r"] - run["F"], label=label)
+    for ax, run, label in ((steady, cosim3, label_h), (exact, cont3, "continuous")):
         mask = run["time"] >= 2.0
-        steady.plot(run["time"][mask], (run["r"] - run["F"])[mask], label=label)
+        ax.plot(run["time"][mask], (run["r"] - run["F"])[mask], color="C0" if run is cosim3 else "C1")
+        ax.set(ylabel="e [N]", title=f"after 2 s, {label}")
     full.set(ylabel="e = r - F [N]", title="Fig. 4: tracking error, r = 1200 + 200 sin 2t")
     full.set_xlim(0, 0.5)
-    steady.set(xlabel="t [s]", ylabel="e after 2 s [N]")
+    exact.set_xlabel("t [s]")
     full.legend()
     save(fig, "fig4_tracking_error.png")
 
