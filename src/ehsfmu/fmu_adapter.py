@@ -49,7 +49,8 @@ class FmuVariables:
                 continue
             meta = f.metadata
             self.values[f.name] = value
-            description = f"{meta['description']} (allowed {describe_range(meta)})"
+            allowed = "true or false" if isinstance(value, bool) else describe_range(meta)
+            description = f"{meta['description']} (allowed {allowed})"
             getter = (lambda n=f.name: self.values[n])
             setter = (lambda v, n=f.name: self.values.__setitem__(n, v))
             if isinstance(value, bool):
