@@ -228,6 +228,7 @@ class CoSimulation:
         order = (gauss_seidel_order(self.system) if algorithm == "gauss-seidel"
                  else [c.name for c in self.system.components])
         instances = {}
+        recorded = 0
         try:
             for component in self.system.components:
                 description, unzipped, variables = self._model_descriptions[component.name]
@@ -267,8 +268,7 @@ class CoSimulation:
                 values = input_values[instance.name]
                 for index, source, factor, offset in feeds[instance.name]:
                     values[index] = factor * current[source] + offset
-                self._call(instance, time, "setReal",
-                           lambda: instance.fmu.setReal(instance.input_refs, list(values)))
+                self._call(instance, time, "setReal", instance.fmu.setReal, instance.input_refs, values)
 
             for instance in instances.values():
                 read_outputs(instance)
@@ -288,26 +288,26 @@ class CoSimulation:
                         plain[row, j] = input_values[instance.name][instance.input_names.index(connector)]
 
             record(0, t0)
+            recorded = 1
             stepping = [instances[n] for n in order]
             for k in range(n_steps):
                 t = t0 + k * h
                 if algorithm == "gauss-seidel":
                     for instance in stepping:
                         write_inputs(instance, t)
-                        self._call(instance, t, "doStep", lambda i=instance: i.fmu.doStep(t, h))
+                        self._call(instance, t, "doStep", instance.fmu.doStep, t, h)
                         read_outputs(instance)
                 else:
                     for instance in stepping:
                         write_inputs(instance, t)
                     for instance in stepping:
-                        self._call(instance, t, "doStep", lambda i=instance: i.fmu.doStep(t, h))
+                        self._call(instance, t, "doStep", instance.fmu.doStep, t, h)
                     for instance in stepping:
                         read_outputs(instance)
                 record(k + 1, t0 + (k + 1) * h)
-                self._rows = k + 2
+                recorded = k + 2
         except CoSimulationError as error:
-            rows = getattr(self, "_rows", 1)
-            error.result = result[:rows].copy()
+            error.result = result[:recorded].copy()
             raise
         finally:
             for instance in instances.values():
@@ -327,13 +327,12 @@ class CoSimulation:
                       "Boolean": instance.fmu.setBoolean}.get(variable.type)
             if setter is None:
                 raise ParameterError(f"{instance.name}.{name}: unsupported type {variable.type}")
-            self._call(instance, time, f"set {name}",
-                       lambda: setter([variable.valueReference], [value]))
+            self._call(instance, time, f"set {name}", setter, [variable.valueReference], [value])
 
     @staticmethod
-    def _call(instance, time, what, function):
+    def _call(instance, time, what, function, *args):
         try:
-            return function()
+            return function(*args)
         except Exception as error:
             # The model's own error message comes before the wrapper's generic fatal one.
             by_status = {}
