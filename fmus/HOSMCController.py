@@ -1,4 +1,8 @@
-"""FMI 2.0 co-simulation adapter of ehsfmu.control.HOSMC (equations in that module)."""
+"""FMI 2.0 co-simulation adapter of ehsfmu.control.HOSMC (equations in that module).
+
+At the end of initialization and of every doStep the inputs are sampled and Vin is
+computed; doStep first integrates the observer over the step with the previous sample.
+"""
 from pythonfmu import Fmi2Slave
 
 from ehsfmu.control import HOSMC
@@ -37,7 +41,7 @@ class HOSMCController(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         try:
-            self.model.advance(step_size, self.F_meas)
+            self.model.advance(step_size)
             self._control()
         except ArithmeticError as error:
             self.variables.fail(error)
@@ -46,6 +50,6 @@ class HOSMCController(Fmi2Slave):
 
     def _control(self):
         model = self.model
-        self.Vin = model.update_output((self.F_ref, self.dF_ref, self.d2F_ref, self.d3F_ref))
-        self.xhat1, self.xhat2, self.xhat3 = model.xhat
+        self.Vin = model.sample(self.F_meas, (self.F_ref, self.dF_ref, self.d2F_ref, self.d3F_ref))
+        self.xhat1, self.xhat2, self.xhat3 = model.state_estimate()
         self.s = model.s

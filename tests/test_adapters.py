@@ -96,15 +96,15 @@ def test_controller_adapter_matches_the_pure_controller():
     _set(slave, **dict(zip(("F_ref", "dF_ref", "d2F_ref", "d3F_ref"), reference)))
     slave.exit_initialization_mode()
     model = HOSMC(params)
-    model.update_output(reference)
+    model.sample(0.0, reference)
     assert _get(slave, "Vin")[0] == model.v_in
     for k in range(20):
         measured = 10.0 * k
         _set(slave, F_meas=measured)
         slave.do_step(k * 1e-4, 1e-4)
-        model.advance(1e-4, measured)
-        model.update_output(reference)
-    assert _get(slave, "Vin", "xhat1", "xhat2", "xhat3", "s") == [model.v_in, *model.xhat, model.s]
+        model.advance(1e-4)
+        model.sample(measured, reference)
+    assert _get(slave, "Vin", "xhat1", "xhat2", "xhat3", "s") == [model.v_in, *model.state_estimate(), model.s]
 
 
 def test_reference_adapter_outputs_the_signal_at_the_end_of_each_step():

@@ -98,8 +98,8 @@ def test_fmus_run_where_only_fmpy_and_numpy_are_installed(built, tmp_path):
 
 def test_ssp_validates_and_declares_the_paper_scenarios(ssp):
     system = read_ssp(ssp)
-    assert system.scenarios == ["fig3", "fig6"] and system.scenario == "fig3"
-    assert [c.name for c in system.components] == ["reference", "controller", "plant"]
+    assert system.scenarios == ["fig3", "fig6", "saturated", "uncertain"] and system.scenario == "fig3"
+    assert [c.name for c in system.components] == ["reference", "controller", "plant", "disturbance"]
     assert (system.start_time, system.stop_time, system.step_size) == (0.0, 10.0, 1e-4)
     fig6 = read_ssp(ssp, "fig6").component("reference").parameters
     assert {k: float(v) for k, (_, v) in fig6.items()} == {"offset": 1000.0, "amplitude": 300.0, "omega": 5.0}
@@ -141,7 +141,7 @@ def test_bad_packages_give_one_clear_error(ssp, tmp_path):
 # --- master ---------------------------------------------------------------------------------
 
 def test_gauss_seidel_order_puts_the_plant_before_the_controller(ssp):
-    assert gauss_seidel_order(read_ssp(ssp)) == ["reference", "plant", "controller"]
+    assert gauss_seidel_order(read_ssp(ssp)) == ["reference", "disturbance", "plant", "controller"]
 
 
 def test_time_grid_is_exact_and_every_connector_is_recorded(fig3_runs):
@@ -151,6 +151,7 @@ def test_time_grid_is_exact_and_every_connector_is_recorded(fig3_runs):
     assert "controller.F_meas" in result.dtype.names and "plant.P1" in result.dtype.names
     np.testing.assert_array_equal(result["controller.F_meas"], result["plant.F"])
     np.testing.assert_array_equal(result["plant.Vin"][1:], result["controller.Vin"][:-1])
+    assert not result["plant.d1"].any() and not result["plant.d2"].any()
     np.testing.assert_allclose(result["reference.F_ref"], 1200 + 200 * np.sin(2 * result["time"]),
                                rtol=0, atol=1e-9)
 
@@ -165,7 +166,7 @@ def test_cosimulation_error_converges_at_first_order(fig3_runs):
 
 
 def test_linear_switching_is_as_smooth_as_the_continuous_law(ssp, fig3_runs):
-    plant, controller, reference = scenario_parameters(ssp, "fig3")
+    plant, controller, reference, _ = scenario_parameters(ssp, "fig3")
     continuous = simulate_closed_loop(plant, controller, reference, stop_time=5.0, output_step=1e-4)
     cosim = fig3_runs[1e-4]
     tv_continuous = total_variation(continuous.v_in[continuous.time >= 2.0])
@@ -277,3 +278,22 @@ def test_cli_figures_writes_every_figure_and_the_table(ssp, tmp_path):
     continuous = next(r for r in rows if r.startswith("| fig3 continuous"))
     cosim = next(r for r in rows if r.startswith("| fig3 co-simulation |"))
     assert float(continuous.split("|")[2]) < 1e-3 < float(cosim.split("|")[2])
+
+
+def test_cli_build_makes_fmus_and_packages_from_a_project_folder(root, tmp_path):
+    import shutil
+
+    project = tmp_path / "project"
+    (project / "fmus").mkdir(parents=True)
+    (project / "ssp").mkdir()
+    for script in (root / "fmus").glob("*.py"):
+        shutil.copy2(script, project / "fmus")
+    for source in list((root / "ssp").glob("*.ssd")) + list((root / "ssp").glob("*.ssv")):
+        shutil.copy2(source, project / "ssp")
+    run = _cli("build", "--root", project)
+    assert run.returncode == 0, run.stderr
+    assert sorted(p.name for p in (project / "fmus").glob("*.fmu")) == sorted(f"{n}.fmu" for n in FMU_SCRIPTS)
+    assert read_ssp(project / "ssp" / "EHSForceControl.ssp").scenarios == ["fig3", "fig6", "saturated",
+                                                                            "uncertain"]
+    bad = _cli("build", "--root", tmp_path / "nowhere")
+    assert bad.returncode == 1 and "not the project folder" in bad.stderr

@@ -236,7 +236,7 @@ def test_valve_voltage_divides_by_gamma_when_retracting_and_clips():
 
 def test_hosmc_observer_sees_the_clipped_input():
     controller = HOSMC(ControllerParameters(saturate_output=True, Vmax=1.0))
-    controller.update_output((5000.0, 0.0, 0.0, 1e9))
+    controller.sample(0.0, (5000.0, 0.0, 0.0, 1e9))
     assert controller.v_in == 1.0 and controller.u_applied == 1.0
 
 

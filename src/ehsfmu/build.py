@@ -19,11 +19,11 @@ from xml.etree import ElementTree as ET
 __all__ = ["FMU_SCRIPTS", "FMU_RUNTIME_MODULES", "build_fmu", "build_all", "complete_model_description", "SI_UNITS"]
 
 #: The FMUs of the project, by adapter script in fmus/.
-FMU_SCRIPTS = ("EHSPlant", "HOSMCController", "ForceReference")
+FMU_SCRIPTS = ("EHSPlant", "HOSMCController", "ForceReference", "DisturbanceSource")
 
 #: Modules of the package that run inside the FMUs (no scipy, no matplotlib).
 FMU_RUNTIME_MODULES = ("__init__", "parameters", "integrators", "plant", "observers",
-                       "control", "reference", "fmu_adapter")
+                       "control", "reference", "disturbance", "fmu_adapter")
 
 #: Exponents of (kg, m, s, A) for every unit the FMUs use (1 V = 1 kg m2 s-3 A-1).
 SI_UNITS = {

@@ -1,4 +1,4 @@
-"""Command line: ``ehsfmu build | simulate | figures``.
+"""Command line: ``ehsfmu build | simulate | figures | convergence``.
 
 Every user error (bad argument, unknown parameter, invalid value, missing or broken
 package, an FMU failing during the run) ends the program with exit status 2 (usage)
@@ -62,7 +62,41 @@ def _build_parser() -> argparse.ArgumentParser:
     figures.add_argument("--outdir", type=Path, default=Path("figures"))
     figures.add_argument("--step", type=_positive, default=1e-4, help="communication step [s]")
     figures.add_argument("--stop", type=_positive, default=10.0, help="stop time [s]")
+    convergence = commands.add_parser("convergence", help="tracking error against the communication step")
+    convergence.add_argument("ssp", type=Path, help="the .ssp package")
+    convergence.add_argument("--scenario", help="parameter set (.ssv) of the package to apply")
+    convergence.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
+                             metavar="COMPONENT.PARAM=VALUE", help="override a parameter (repeatable)")
+    convergence.add_argument("--steps", type=_positive_list, default=None,
+                             help="communication steps [s], comma-separated (default: 1e-3 ... 2.5e-5)")
+    convergence.add_argument("--gammas", type=_positive_list, default=None,
+                             help="values of controller.Gamma [1/s] to compare, comma-separated")
+    convergence.add_argument("--stop", type=_positive, default=5.0, help="stop time [s] (default 5)")
+    convergence.add_argument("--outdir", type=Path, default=Path("figures"))
     return parser
+
+
+def _positive_list(text: str) -> list[float]:
+    return [_positive(part) for part in text.split(",") if part.strip()]
+
+
+def _convergence(args) -> int:
+    from .convergence import DEFAULT_STEPS, convergence_study, convergence_table, plot_convergence
+
+    rows = convergence_study(args.ssp, args.scenario, steps=args.steps or DEFAULT_STEPS, stop=args.stop,
+                             gammas=args.gammas or (None,), overrides=dict(args.assignments),
+                             log=lambda m: print(m, file=sys.stderr))
+    name = args.scenario or "default"
+    args.outdir.mkdir(parents=True, exist_ok=True)
+    table = convergence_table(rows)
+    (args.outdir / f"convergence_{name}.md").write_text(
+        f"Convergence of {args.ssp.name}, scenario {name}, {args.stop:g} s, Gauss-Seidel.\n\n" + table)
+    plot_convergence(rows, args.outdir / f"convergence_{name}.png",
+                     f"{args.ssp.name}, scenario {name}: max |e| after 2 s")
+    print(table, end="")
+    print(args.outdir / f"convergence_{name}.md")
+    print(args.outdir / f"convergence_{name}.png")
+    return 0
 
 
 def _plot(result, path: Path) -> None:
@@ -150,7 +184,8 @@ def main(argv=None) -> int:
 
     args = _build_parser().parse_args(argv)
     try:
-        return {"build": _build, "simulate": _simulate, "figures": _figures}[args.command](args)
+        return {"build": _build, "simulate": _simulate, "figures": _figures,
+                "convergence": _convergence}[args.command](args)
     except (SspError, ParameterError, CoSimulationError, FileNotFoundError, ValueError) as error:
         message = " ".join(str(error).split())
         print(f"ehsfmu {args.command}: error: {message}", file=sys.stderr)

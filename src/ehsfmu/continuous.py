@@ -7,6 +7,7 @@ The six states :math:`(x, \hat x)` obey
     \dot x = f(x, u_p(t)) + d(t),\qquad
     \dot{\hat x} = f(\hat x, u_c(t)) + \theta\,(x_1 - \hat x_1),
 
+(with observer (34) and law (37) on :math:`\hat q` when ``controller.observer`` is 1),
 where :math:`V_{in}(t)` is law (22) evaluated on :math:`\hat x(t)` and the reference at
 :math:`t` with no sampling, :math:`u_p = \gamma V_{in}` when :math:`x_2 < 0` (the plant's
 flows, eq. (3)) and :math:`u_c = \gamma V_{in}` when :math:`\hat x_2 < 0` (the
@@ -21,8 +22,7 @@ from typing import Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .control import sliding_mode_control, valve_voltage
-from .observers import high_gain_observer_gains, high_gain_observer_rhs
+from .control import HOSMC, estimate_in_x, valve_voltage
 from .parameters import ControllerParameters, PlantParameters, ReferenceParameters
 from .plant import reduced_from_pressure, reduced_rhs
 from .reference import reference_signal
@@ -70,7 +70,8 @@ def simulate_closed_loop(plant: PlantParameters | None = None,
     controller = controller or ControllerParameters()
     reference = reference or ReferenceParameters()
     actuator = plant.actuator
-    gains = high_gain_observer_gains(controller.eps, controller.nominal)
+    structure = HOSMC(controller)
+    observer_rhs, law, gains = structure.observer_rhs, structure.law, structure.gains
     gamma_c = controller.nominal.gamma
 
     def clip(v):
@@ -80,7 +81,7 @@ def simulate_closed_loop(plant: PlantParameters | None = None,
 
     def control(t, xhat):
         ref = reference_signal(t, reference)
-        u, s = sliding_mode_control(xhat, ref, controller)
+        u, s = law(xhat, ref, controller)
         return valve_voltage(u, xhat[1], controller), s, ref
 
     def rhs(t, state):
@@ -89,20 +90,21 @@ def simulate_closed_loop(plant: PlantParameters | None = None,
         d1, d2 = disturbance(t) if disturbance else (0.0, 0.0)
         dx = reduced_rhs(t, x, clip(v_in), actuator, d1, d2)
         u_c = gamma_c * v_in if xhat[1] < 0.0 else v_in
-        dxhat = high_gain_observer_rhs(t, xhat, x[0], u_c, controller.nominal, gains)
+        dxhat = observer_rhs(t, xhat, x[0], u_c, controller.nominal, gains)
         return (*dx, *dxhat)
 
     n = int(round(stop_time / output_step))
     time = np.arange(n + 1) * output_step
     x0 = reduced_from_pressure((plant.L0, plant.v0, plant.P1_0, plant.P2_0), actuator)
-    xhat0 = (controller.xhat1_0, controller.xhat2_0, controller.xhat3_0)
+    xhat0 = structure.estimate
     sol = solve_ivp(rhs, (0.0, time[-1]), (*x0, *xhat0), method=method, t_eval=time,
                     rtol=rtol, atol=atol, max_step=output_step)
     if not sol.success:
         raise RuntimeError(f"closed-loop solve failed at t = {sol.t[-1]:.6g} s: {sol.message}")
     states = sol.y.T
     outputs = [control(t, states[i, 3:]) for i, t in enumerate(time)]
-    return ClosedLoopSolution(time=time, x=states[:, :3], xhat=states[:, 3:],
+    xhat = np.array([estimate_in_x(row, controller) for row in states[:, 3:]])
+    return ClosedLoopSolution(time=time, x=states[:, :3], xhat=xhat,
                               reference=np.array([o[2] for o in outputs]),
                               v_in=np.array([o[0] for o in outputs]),
                               s=np.array([o[1] for o in outputs]))

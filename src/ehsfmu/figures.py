@@ -8,7 +8,11 @@ title) beside the continuous-time solve of the same equations and parameters
 - Fig. 3 and Fig. 6: responses to r = 1200 + 200 sin 2t and r = 1000 + 300 sin 5t;
 - Fig. 4: tracking error :math:`e = r - F` for Fig. 3's reference;
 - Fig. 5: valve voltage :math:`V_{in}` for Fig. 3's reference;
-- switching: :math:`V_{in}` of the linear switching term (16) against the sign term (15).
+- switching: :math:`V_{in}` of the linear switching term (16) against the sign term (15);
+- Fig. 7: observer error of F on the uncertain system (31) for several ε (Γ = 1000);
+- Figs. 8-9: responses and tracking errors on the uncertain system for several Γ (ε = 0.01);
+- saturated valve: Vin limited to ±10 V, the recovery; observer peaking from a wrong initial
+  estimate, with and without the limit.
 
 The metrics of every run go in ``metrics.md`` (:func:`ehsfmu.metrics.markdown_table`).
 """
@@ -19,11 +23,20 @@ from pathlib import Path
 import numpy as np
 
 from .continuous import simulate_closed_loop
+from .disturbance import disturbance_signal
 from .master import simulate_ssp
 from .metrics import markdown_table, tracking_metrics
 from .scenarios import scenario_parameters
 
-__all__ = ["write_figures", "SIGN_SWITCHING"]
+__all__ = ["write_figures", "SIGN_SWITCHING", "EPS_SWEEP", "GAMMA_SWEEP", "COMPENSATED"]
+
+#: The values of eps of Fig. 7 and of Gamma of Figs. 8-9 (the paper does not give them).
+EPS_SWEEP = (0.05, 0.02, 0.01, 0.005)
+GAMMA_SWEEP = (10.0, 100.0, 1000.0)
+#: The sampling compensation of the controller.
+COMPENSATED = {"controller.sampling_compensation": True}
+#: The plant at rest on a preloaded spring (F = 603 N, Fh = F): the observer, starting at 0, peaks.
+PRELOAD = {"plant.L0": 0.005, "plant.P1_0": 1.206e5 * 0.005 / 2.463e-3}
 
 #: Settings of the sign switching law compared in the switching figure.
 SIGN_SWITCHING = {"controller.switching": 1, "controller.switching_gain": 5e6}
@@ -40,14 +53,16 @@ def _pyplot():
 def _cosim(ssp, scenario, step, stop, parameters=None):
     result = simulate_ssp(ssp, scenario=scenario, parameters=parameters, step=step, stop=stop)
     return {"time": result["time"], "r": result["reference.F_ref"], "F": result["plant.F"],
-            "Fhat": result["controller.xhat1"], "Vin": result["controller.Vin"]}
+            "Fhat": result["controller.xhat1"], "Vin": result["controller.Vin"],
+            "dF": result["plant.dF"], "dFhat": result["controller.xhat2"], "s": result["controller.s"]}
 
 
-def _continuous(ssp, scenario, stop, step):
-    plant, controller, reference = scenario_parameters(ssp, scenario)
-    sol = simulate_closed_loop(plant, controller, reference, stop_time=stop, output_step=step)
+def _continuous(ssp, scenario, stop, step, parameters=None):
+    plant, controller, reference, disturbance = scenario_parameters(ssp, scenario, parameters)
+    sol = simulate_closed_loop(plant, controller, reference, stop_time=stop, output_step=step,
+                               disturbance=lambda t: disturbance_signal(t, disturbance))
     return {"time": sol.time, "r": sol.reference[:, 0], "F": sol.x[:, 0], "Fhat": sol.xhat[:, 0],
-            "Vin": sol.v_in}
+            "Vin": sol.v_in, "dF": sol.x[:, 1], "dFhat": sol.xhat[:, 1]}
 
 
 def _metrics(run):
@@ -140,9 +155,123 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
     full.legend(loc="upper right")
     save(fig, "switching_linear_vs_sign.png")
 
+    runs.update(_uncertain_and_saturated(plt, outdir, ssp, step, stop, label_h, save, log))
+
     table = outdir / "metrics.md"
-    header = (f"Metrics of the paper's nominal scenarios (co-simulation h = {step:g} s, "
-              f"{stop:g} s; continuous solve rtol 1e-8).\n\n")
+    header = (f"Metrics (co-simulation h = {step:g} s, Gauss-Seidel, {stop:g} s; continuous solve "
+              "rtol 1e-8). Rows marked compensated use the controller's sampling_compensation.\n\n")
     table.write_text(header + markdown_table({name: _metrics(run) for name, run in runs.items()}))
     written.append(table)
     return written
+
+
+def _uncertain_and_saturated(plt, outdir, ssp, step, stop, label_h, save, log):
+    """Figs. 7-9 (uncertain system, Sec. V-B), the sampling compensation and the saturated run."""
+    runs = {}
+    eps_runs = {}
+    for eps in EPS_SWEEP:
+        log(f"uncertain system, eps = {eps:g} ...")
+        parameters = {"controller.eps": eps}
+        eps_runs[eps] = (_cosim(ssp, "uncertain", step, stop, parameters),
+                         _continuous(ssp, "uncertain", stop, min(step, 1e-3), parameters))
+    gamma_runs = {}
+    for gamma in GAMMA_SWEEP:
+        if gamma == 1000.0:
+            gamma_runs[gamma] = eps_runs[0.01]
+            continue
+        log(f"uncertain system, Gamma = {gamma:g} ...")
+        parameters = {"controller.Gamma": gamma}
+        gamma_runs[gamma] = (_cosim(ssp, "uncertain", step, stop, parameters),
+                             _continuous(ssp, "uncertain", stop, min(step, 1e-3), parameters))
+    runs["uncertain co-simulation"], runs["uncertain continuous"] = gamma_runs[1000.0]
+    for gamma in GAMMA_SWEEP[:-1]:
+        runs[f"uncertain co-simulation, Γ = {gamma:g}"], runs[f"uncertain continuous, Γ = {gamma:g}"] = \
+            gamma_runs[gamma]
+    log("sampling compensation on fig3 and uncertain ...")
+    runs["fig3 co-simulation, compensated"] = _cosim(ssp, "fig3", step, stop, COMPENSATED)
+    runs["uncertain co-simulation, compensated"] = _cosim(ssp, "uncertain", step, stop, COMPENSATED)
+    log("saturated valve ...")
+    saturated = _cosim(ssp, "saturated", step, stop)
+    runs["saturated co-simulation (±10 V)"] = saturated
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
+    for eps, (cosim, cont) in eps_runs.items():
+        for ax, run in zip(axes, (cont, cosim)):
+            ax.semilogy(run["time"], np.maximum(np.abs(run["F"] - run["Fhat"]), 1e-16), label=f"ε = {eps:g} s")
+    axes[0].set(title="continuous", xlabel="t [s]", ylabel="|F - F̂| [N]")
+    axes[1].set(title=label_h, xlabel="t [s]")
+    axes[0].legend()
+    fig.suptitle("Fig. 7: observer error of F, uncertain system (d1 = 10 cos t, d2 = 100 cos t), Γ = 1000 /s")
+    save(fig, "fig7_estimation_error_eps.png")
+
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7), gridspec_kw={"width_ratios": [2, 1]})
+    for row, index, label in ((0, 1, "continuous"), (1, 0, label_h)):
+        for gamma, pair in gamma_runs.items():
+            run = pair[index]
+            for ax in axes[row]:
+                ax.plot(run["time"], run["F"], label=f"Γ = {gamma:g} /s")
+        for ax in axes[row]:
+            ax.plot(pair[index]["time"], pair[index]["r"], "k--", lw=1, label="reference")
+            ax.set(ylabel="F [N]")
+        axes[row][0].set_title(f"Fig. 8: responses, uncertain system, ε = 0.01 s, {label}")
+        axes[row][1].set_xlim(0, 1.0)
+        axes[row][1].set_title("first second")
+    axes[0][0].legend(loc="lower right")
+    axes[1][0].set_xlabel("t [s]")
+    axes[1][1].set_xlabel("t [s]")
+    save(fig, "fig8_responses_gamma.png")
+
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7))
+    for row, index, label in ((0, 1, "continuous"), (1, 0, label_h)):
+        for gamma, pair in gamma_runs.items():
+            run = pair[index]
+            axes[row][0].plot(run["time"], run["r"] - run["F"], label=f"Γ = {gamma:g} /s")
+            mask = run["time"] >= 2.0
+            axes[row][1].plot(run["time"][mask], (run["r"] - run["F"])[mask], label=f"Γ = {gamma:g} /s")
+        axes[row][0].set(ylabel="e = r - F [N]", title=f"Fig. 9: tracking error, {label}")
+        axes[row][0].set_xlim(0, 1.5)
+        axes[row][1].set(title="after 2 s")
+    axes[0][0].legend()
+    axes[1][0].set_xlabel("t [s]")
+    axes[1][1].set_xlabel("t [s]")
+    save(fig, "fig9_tracking_error_gamma.png")
+
+    nominal = _cosim(ssp, "fig3", step, min(stop, 1.0))
+    early = saturated["time"] <= 1.0
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    axes[0].plot(nominal["time"], nominal["Vin"], ":", label="no limit")
+    axes[0].plot(saturated["time"][early], saturated["Vin"][early], label="±10 V limit")
+    axes[0].axhline(10.0, color="k", lw=0.5)
+    axes[0].set(ylabel="Vin [V]", title=f"Saturated valve (fig3 scenario, Vmax = 10 V), {label_h}")
+    axes[1].plot(saturated["time"][early], saturated["r"][early], "k--", lw=1, label="reference")
+    axes[1].plot(nominal["time"], nominal["F"], ":", label="F, no limit")
+    axes[1].plot(saturated["time"][early], saturated["F"][early], label="F, ±10 V")
+    axes[1].set(ylabel="F [N]")
+    axes[2].plot(saturated["time"][early], saturated["dF"][early], label="dF/dt (plant)")
+    axes[2].plot(saturated["time"][early], saturated["dFhat"][early], "--", label="estimate x̂2")
+    axes[2].set(ylabel="dF/dt [N/s]", title="observer peaking: x̂2 against the true dF/dt")
+    axes[3].plot(saturated["time"][early], saturated["s"][early])
+    axes[3].set(ylabel="ŝ [N/s²]", xlabel="t [s]")
+    for ax in axes[:3]:
+        ax.legend(loc="upper right", fontsize=8)
+    save(fig, "saturated_valve.png")
+
+    log("observer peaking from a preloaded spring ...")
+    peaking = {label: _cosim(ssp, scenario, step, min(stop, 1.0), PRELOAD)
+               for label, scenario in (("±10 V limit", "saturated"), ("no limit", "fig3"))}
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for label, run in peaking.items():
+        axes[0].plot(run["time"], run["dFhat"], label=f"x̂2, {label}")
+        axes[1].plot(run["time"], run["Vin"], label=label)
+        axes[2].plot(run["time"], run["F"], label=f"F, {label}")
+    axes[0].plot(peaking["±10 V limit"]["time"], peaking["±10 V limit"]["dF"], "k:", lw=1, label="dF/dt, ±10 V limit")
+    axes[2].plot(peaking["no limit"]["time"], peaking["no limit"]["r"], "k--", lw=1, label="reference")
+    axes[0].set(ylabel="dF/dt [N/s]", title=f"Observer peaking: plant preloaded to 603 N, estimate starts at 0; "
+                                             f"{label_h}")
+    axes[1].set(ylabel="Vin [V]")
+    axes[2].set(ylabel="F [N]", xlabel="t [s]")
+    for ax in axes:
+        ax.legend(loc="upper right", fontsize=8)
+    axes[0].set_xlim(0, 0.3)
+    save(fig, "observer_peaking.png")
+    return runs

@@ -26,6 +26,19 @@ of the observer (8):
 
     \dot{\hat x}_3 = -g_1(\hat x_1)\hat x_2 + g_2(\hat x_1)u + \theta_3(y - \hat x_1).
 
+For the uncertain system (31), eq. (32) moves the mismatched disturbance into the
+chain coordinates :math:`q = (x_1,\ x_2,\ -\frac{k_s}{m}x_1 - \frac{c}{m}x_2 + \frac{k_s}{m}x_3 + d_1)`,
+where :math:`\Lambda = I` and the observer (34) has the gains
+:math:`\theta_q = \Delta_\varepsilon^{-1}P^{-1}C^T/\varepsilon = [3/\varepsilon,\ 3/\varepsilon^2,\ 1/\varepsilon^3]`:
+
+.. math::
+
+    \dot{\hat q}_1 = \hat q_2 + \theta_{q1}(y - \hat q_1),\quad
+    \dot{\hat q}_2 = \hat q_3 + \theta_{q2}(y - \hat q_1),
+
+    \dot{\hat q}_3 = -\frac{k_s}{m}\big(1 + g_1(\hat q_1)\big)\hat q_2 - \frac{c}{m}\hat q_3
+        + \frac{k_s}{m}g_2(\hat q_1)u + \theta_{q3}(y - \hat q_1).
+
 For the pure integrator chain the error would have a triple pole at :math:`-1/\varepsilon`.
 This plant's oil-column mode (about 2800 rad/s) is faster than :math:`1/\varepsilon`
 for the paper's :math:`\varepsilon = 0.01`: linearised at rest, the error dynamics
@@ -39,7 +52,8 @@ import numpy as np
 from .parameters import ActuatorParameters
 from .plant import coupling_gains
 
-__all__ = ["lyapunov_gain_vector", "high_gain_observer_gains", "high_gain_observer_rhs"]
+__all__ = ["lyapunov_gain_vector", "high_gain_observer_gains", "high_gain_observer_rhs",
+           "chain_observer_gains", "uncertain_observer_rhs"]
 
 _A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
 _C = np.array([[1.0, 0.0, 0.0]])
@@ -76,3 +90,23 @@ def high_gain_observer_rhs(t: float, xhat, y: float, u: float, p: ActuatorParame
     return (x2 + gains[0] * innovation,
             -ks_m * x1 - p.c / p.m * x2 + ks_m * x3 + gains[1] * innovation,
             -g1_ * x2 + g2_ * u + gains[2] * innovation)
+
+
+def chain_observer_gains(eps: float) -> tuple[float, float, float]:
+    """Gains :math:`\\theta_q` of the observer (34) on the chain coordinates q."""
+    if not eps > 0.0:
+        raise ValueError(f"eps = {eps!r} is invalid: allowed range > 0")
+    base = lyapunov_gain_vector()
+    return tuple(float(g) for g in base * np.array([1.0, 1.0 / eps, 1.0 / eps ** 2]) / eps)
+
+
+def uncertain_observer_rhs(t: float, qhat, y: float, u: float, p: ActuatorParameters,
+                           gains: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Right-hand side of the observer (34) on the chain coordinates q."""
+    q1, q2, q3 = qhat
+    g1_, g2_ = coupling_gains(q1, p)
+    innovation = y - q1
+    ks_m = p.ks / p.m
+    return (q2 + gains[0] * innovation,
+            q3 + gains[1] * innovation,
+            -ks_m * (1.0 + g1_) * q2 - p.c / p.m * q3 + ks_m * g2_ * u + gains[2] * innovation)

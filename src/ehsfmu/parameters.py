@@ -28,7 +28,9 @@ __all__ = [
     "PlantParameters",
     "ControllerParameters",
     "ReferenceParameters",
+    "DisturbanceParameters",
     "SWITCHING_LAWS",
+    "OBSERVERS",
     "REFERENCE_MODES",
     "validate",
     "describe_range",
@@ -36,6 +38,8 @@ __all__ = [
 
 #: Switching terms of the sliding-mode law, by the integer code the FMU uses.
 SWITCHING_LAWS = {0: "linear", 1: "sign", 2: "saturation"}
+#: Observers of the controller, by the integer code the FMU uses.
+OBSERVERS = {0: "nominal", 1: "uncertain"}
 #: Reference signal shapes, by the integer code the FMU uses.
 REFERENCE_MODES = {0: "sine", 1: "step"}
 
@@ -154,6 +158,8 @@ class ControllerParameters:
     """High-gain observer (8) and sliding-mode law (22), with their nominal plant model."""
 
     nominal: ActuatorParameters = field(default_factory=ActuatorParameters)
+    observer: int = _field(0, "", "observer and law: nominal eq. (8)+(22), or uncertain eq. (34)+(37)",
+                           choices=OBSERVERS)
     eps: float = _field(0.01, "s", "observer bandwidth parameter epsilon, eq. (8)", low=0.0)
     a: float = _field(10.0, "1/s", "sliding-surface parameter a, eq. (13)", low=0.0)
     Gamma: float = _field(1000.0, "1/s", "gain of the linear switching term Gamma*s, eq. (16)",
@@ -164,6 +170,8 @@ class ControllerParameters:
     boundary_layer: float = _field(100.0, "N/s2", "boundary-layer width of the saturation term", low=0.0)
     saturate_output: bool = _field(False, "", "clip the output voltage to +-Vmax")
     Vmax: float = _field(10.0, "V", "output voltage limit, used when saturate_output is set", low=0.0)
+    sampling_compensation: bool = _field(False, "", "evaluate the law at the observer's half-step "
+                                         "prediction (compensates the zero-order hold)")
     xhat1_0: float = _field(0.0, "N", "initial estimate of F")
     xhat2_0: float = _field(0.0, "N/s", "initial estimate of dF/dt")
     xhat3_0: float = _field(0.0, "N", "initial estimate of P1*A1 - P2*A2")
@@ -183,6 +191,18 @@ class ReferenceParameters:
     omega: float = _field(2.0, "rad/s", "sine angular frequency", low=0.0, low_open=False)
     step_time: float = _field(0.0, "s", "time of the step", low=0.0, low_open=False)
     prefilter_bandwidth: float = _field(50.0, "rad/s", "bandwidth of the third-order step prefilter", low=0.0)
+
+    def __post_init__(self):
+        validate(self)
+
+
+@dataclass(frozen=True)
+class DisturbanceParameters:
+    """Disturbances of eq. (31): d1 = A1 cos(omega t) (mismatched), d2 = A2 cos(omega t) (matched)."""
+
+    d1_amplitude: float = _field(10.0, "N/s2", "amplitude of the mismatched disturbance d1")
+    d2_amplitude: float = _field(100.0, "N/s", "amplitude of the matched disturbance d2")
+    omega: float = _field(1.0, "rad/s", "angular frequency of both disturbances", low=0.0, low_open=False)
 
     def __post_init__(self):
         validate(self)

@@ -3,17 +3,28 @@
 The continuous-time solve of :mod:`ehsfmu.continuous` takes dataclasses; a
 co-simulation takes an SSP package and a scenario. :func:`scenario_parameters`
 reads the parameter values that the scenario binds to the components ``plant``,
-``controller`` and ``reference`` (plus any overrides) and builds the dataclasses,
+``controller``, ``reference`` and ``disturbance`` (plus any overrides) and builds the dataclasses,
 so both are solved with the same values.
 """
 from __future__ import annotations
 
 from dataclasses import fields, is_dataclass
 
-from .parameters import ControllerParameters, PlantParameters, ReferenceParameters
+from typing import NamedTuple
+
+from .parameters import ControllerParameters, DisturbanceParameters, PlantParameters, ReferenceParameters
 from .ssp import read_ssp
 
-__all__ = ["scenario_parameters", "dataclass_with"]
+__all__ = ["Scenario", "scenario_parameters", "dataclass_with"]
+
+
+class Scenario(NamedTuple):
+    """The parameter dataclasses of one scenario."""
+
+    plant: PlantParameters
+    controller: ControllerParameters
+    reference: ReferenceParameters
+    disturbance: DisturbanceParameters
 
 
 def dataclass_with(cls, values: dict):
@@ -31,14 +42,14 @@ def dataclass_with(cls, values: dict):
     return cls(**kwargs)
 
 
-def scenario_parameters(ssp, scenario: str | None = None, overrides: dict | None = None):
-    """``(PlantParameters, ControllerParameters, ReferenceParameters)`` of a scenario."""
+def scenario_parameters(ssp, scenario: str | None = None, overrides: dict | None = None) -> Scenario:
+    """The parameter dataclasses of components plant, controller, reference and disturbance."""
     system = read_ssp(ssp, scenario)
     overrides = overrides or {}
     result = []
     for name, cls in (("plant", PlantParameters), ("controller", ControllerParameters),
-                      ("reference", ReferenceParameters)):
+                      ("reference", ReferenceParameters), ("disturbance", DisturbanceParameters)):
         values = {k: v for k, (_, v) in system.component(name).parameters.items()}
         values.update({k.split(".", 1)[1]: v for k, v in overrides.items() if k.startswith(name + ".")})
         result.append(dataclass_with(cls, values))
-    return tuple(result)
+    return Scenario(*result)
