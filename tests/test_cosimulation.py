@@ -297,3 +297,15 @@ def test_cli_build_makes_fmus_and_packages_from_a_project_folder(root, tmp_path)
                                                                             "uncertain"]
     bad = _cli("build", "--root", tmp_path / "nowhere")
     assert bad.returncode == 1 and "not the project folder" in bad.stderr
+
+
+def test_cli_convergence_writes_table_and_plot(ssp, tmp_path):
+    run = _cli("convergence", ssp, "--scenario", "fig3", "--steps", "4e-4,2e-4", "--stop", "2.2",
+               "--outdir", tmp_path)
+    assert run.returncode == 0, run.stderr
+    table = (tmp_path / "convergence_fig3.md").read_text()
+    rows = [line for line in table.splitlines() if line.startswith("| 1000 |")]
+    assert [r.split("|")[2].strip() for r in rows] == ["0.0004", "0.0002", "continuous"]
+    coarse, fine, limit = (float(r.split("|")[3]) for r in rows)
+    assert coarse > fine > limit
+    assert (tmp_path / "convergence_fig3.png").read_bytes()[:4] == b"\x89PNG"

@@ -117,9 +117,9 @@ def plot_convergence(rows: list[ConvergenceRow], path, title: str) -> Path:
             ax.axhline(limit[0].max_error, color=color, ls="--", lw=1, label=f"continuous, Γ = {gamma:g} /s")
     steps = sorted({r.step for r in rows if r.step > 0})
     if steps:
-        reference = [r for r in rows if r.step == steps[-1] and np.isfinite(r.max_error)]
+        reference = [r for r in rows if r.step == steps[0] and np.isfinite(r.max_error)]
         if reference:
-            anchor = reference[0]
+            anchor = max(reference, key=lambda r: r.gamma)
             ax.loglog(steps, [anchor.max_error * s / anchor.step for s in steps], "k:", lw=1, label="slope 1")
     ax.set(xlabel="communication step h [s]", ylabel="max |e| after 2 s [N]", title=title)
     ax.legend(fontsize=8)

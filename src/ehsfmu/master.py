@@ -135,7 +135,7 @@ class CoSimulation:
         self._check_parameters()
 
     def _read_fmu(self, archive, component):
-        from fmpy import extract, read_model_description
+        from fmpy import read_model_description
 
         fmu_path = self._workdir / f"{component.name}.fmu"
         with archive.open(component.source) as source, open(fmu_path, "wb") as target:
@@ -147,7 +147,7 @@ class CoSimulation:
                            f"{component.source} is not a valid FMU: {error}") from None
         if description.coSimulation is None:
             raise SspError(f"{component.source} does not support FMI 2.0 co-simulation")
-        unzipped = extract(str(fmu_path), unzipdir=str(self._workdir / component.name))
+        unzipped = _extracted(fmu_path)
         variables = {v.name: v for v in description.modelVariables}
         for connector, kind in component.connectors.items():
             variable = variables.get(connector)
@@ -316,7 +316,8 @@ class CoSimulation:
                 except Exception:
                     pass
                 try:
-                    instance.fmu.freeInstance()
+                    # freeInstance() would also unload the library: see _extracted().
+                    instance.fmu.fmi2FreeInstance(instance.fmu.component)
                 except Exception:
                     pass
         return result
@@ -355,6 +356,31 @@ class CoSimulation:
 
 
 _LOGS: dict[str, list] = {}
+_EXTRACTED: dict[str, str] = {}
+_EXTRACT_ROOT: list[Path] = []
+
+
+def _extracted(fmu_path: Path) -> str:
+    """One extraction per FMU content for the whole process.
+
+    The FMU's shared library stays loaded once used: pythonfmu's binary must not be
+    unloaded while the host interpreter still holds objects created through it
+    (unloading it leads to crashes later in the process), and reusing the same path
+    makes every later instance share the one loaded copy.
+    """
+    import atexit
+    import hashlib
+
+    from fmpy import extract
+
+    digest = hashlib.sha256(fmu_path.read_bytes()).hexdigest()
+    if digest not in _EXTRACTED:
+        if not _EXTRACT_ROOT:
+            _EXTRACT_ROOT.append(Path(tempfile.mkdtemp(prefix="ehsfmu_fmus_")))
+            atexit.register(shutil.rmtree, _EXTRACT_ROOT[0], True)
+        target = _EXTRACT_ROOT[0] / digest[:16]
+        _EXTRACTED[digest] = extract(str(fmu_path), unzipdir=str(target))
+    return _EXTRACTED[digest]
 _CALLBACKS = None
 
 
