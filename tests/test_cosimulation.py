@@ -269,12 +269,14 @@ def test_cli_figures_writes_every_figure_and_the_table(ssp, tmp_path):
     run = _cli("figures", "--ssp", ssp, "--outdir", tmp_path, "--stop", "2.5", "--step", "2e-4")
     assert run.returncode == 0, run.stderr
     names = {"fig2_estimation_error.png", "fig3_response.png", "fig4_tracking_error.png",
-             "fig5_control_input.png", "fig6_response.png", "switching_linear_vs_sign.png"}
+             "fig5_control_input.png", "fig6_response.png", "switching_linear_vs_sign.png",
+             "fig7_estimation_error_eps.png", "fig8_responses_gamma.png", "fig9_tracking_error_gamma.png",
+             "saturated_valve.png", "observer_peaking.png"}
     for name in names:
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
     table = (tmp_path / "metrics.md").read_text().splitlines()
-    rows = [line for line in table if line.startswith("| fig")]
-    assert len(rows) == 5
+    rows = [line for line in table if line.startswith("| ")][1:]
+    assert len(rows) == 14
     continuous = next(r for r in rows if r.startswith("| fig3 continuous"))
     cosim = next(r for r in rows if r.startswith("| fig3 co-simulation |"))
     assert float(continuous.split("|")[2]) < 1e-3 < float(cosim.split("|")[2])
