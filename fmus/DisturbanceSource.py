@@ -29,10 +29,12 @@ class DisturbanceSource(Fmi2Slave):
             self.params = self.variables.build(DisturbanceParameters)
         except ValueError as error:
             self.variables.fail(error)
-            raise
+            return
         self._publish(self.start_time)
 
     def do_step(self, current_time, step_size):
+        if self.params is None:
+            return self.variables.refuse_step()
         self._publish(current_time + step_size)
         return True
 

@@ -30,13 +30,15 @@ class EHSPlant(Fmi2Slave):
             self.model = Plant(self.variables.build(PlantParameters))
         except ValueError as error:
             self.variables.fail(error)
-            raise
+            return
         self._publish()
 
     def do_step(self, current_time, step_size):
+        if self.model is None:
+            return self.variables.refuse_step()
         try:
             self.model.advance(step_size, self.Vin, self.d1, self.d2)
-        except ArithmeticError as error:
+        except Exception as error:  # no exception may reach pythonfmu (see ehsfmu.fmu_adapter)
             self.variables.fail(error)
             return False
         self._publish()

@@ -36,14 +36,16 @@ class HOSMCController(Fmi2Slave):
             self.model = HOSMC(self.variables.build(ControllerParameters))
             self._control()
         except (ValueError, ArithmeticError) as error:
+            self.model = None
             self.variables.fail(error)
-            raise
 
     def do_step(self, current_time, step_size):
+        if self.model is None:
+            return self.variables.refuse_step()
         try:
             self.model.advance(step_size)
             self._control()
-        except ArithmeticError as error:
+        except Exception as error:  # no exception may reach pythonfmu (see ehsfmu.fmu_adapter)
             self.variables.fail(error)
             return False
         return True

@@ -1,7 +1,6 @@
 """Shared fixtures: the project root and the FMUs and SSP built once per session."""
 from __future__ import annotations
 
-import gc
 import importlib.util
 import sys
 from pathlib import Path
@@ -9,10 +8,6 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-
-# After many pythonfmu FMU instances in one process the cyclic garbage collector has
-# crashed (segmentation fault while collecting); reference counting still frees memory.
-gc.disable()
 
 
 @pytest.fixture(scope="session")

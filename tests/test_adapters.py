@@ -9,12 +9,13 @@ from conftest import load_adapter
 
 from ehsfmu.build import SI_UNITS, complete_model_description
 from ehsfmu.control import HOSMC
-from ehsfmu.parameters import (ActuatorParameters, ControllerParameters, PlantParameters,
+from ehsfmu.parameters import (ActuatorParameters, ControllerParameters, DisturbanceParameters, PlantParameters,
                                ReferenceParameters)
 from ehsfmu.plant import Plant
 from ehsfmu.reference import reference_signal
 
 ADAPTERS = {"EHSPlant": PlantParameters, "HOSMCController": ControllerParameters,
+            "DisturbanceSource": DisturbanceParameters,
             "ForceReference": ReferenceParameters}
 
 
@@ -128,10 +129,11 @@ def test_reference_adapter_outputs_the_signal_at_the_end_of_each_step():
 def test_invalid_parameters_fail_initialization_with_a_logged_message(name, variable, value, message):
     slave = load_adapter(name)(instance_name="x")
     _set(slave, **{variable: value})
-    with pytest.raises(ValueError):
-        slave.exit_initialization_mode()
-    logged = [m.msg for m in slave.log_queue]
-    assert any(message in m for m in logged), logged
+    slave.exit_initialization_mode()  # must not raise: pythonfmu would turn it into fmi2Fatal
+    logged = [(m.status.name, m.msg) for m in slave.log_queue]
+    assert any(status == "error" and message in m for status, m in logged), logged
+    assert slave.do_step(0.0, 1e-4) is False
+    assert "cannot step: initialization failed" in slave.log_queue[-1].msg
 
 
 def test_plant_step_into_the_singularity_is_discarded_with_a_message():

@@ -311,3 +311,26 @@ def test_cli_convergence_writes_table_and_plot(ssp, tmp_path):
     coarse, fine, limit = (float(r.split("|")[3]) for r in rows)
     assert coarse > fine > limit
     assert (tmp_path / "convergence_fig3.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_failing_fmus_leave_the_host_process_healthy(ssp):
+    """Bad parameters, repeated in one process, must not corrupt the host (checked in a child)."""
+    script = f"""
+import gc
+from ehsfmu.master import CoSimulationError, simulate_ssp
+simulate_ssp({str(ssp)!r}, "fig3", step=1e-4, stop=0.01)
+for name in ("controller.eps", "plant.m", "reference.omega", "disturbance.omega") * 3:
+    try:
+        simulate_ssp({str(ssp)!r}, "fig3", {{name: -1.0}}, step=1e-4, stop=0.01)
+    except CoSimulationError as error:
+        assert "is invalid" in str(error), error
+    else:
+        raise SystemExit("no error for " + name)
+gc.collect()
+from ehsfmu.continuous import simulate_closed_loop
+simulate_closed_loop(stop_time=0.5)
+gc.collect()
+print("healthy")
+"""
+    run = subprocess.run([sys.executable, "-X", "faulthandler", "-c", script], capture_output=True, text=True)
+    assert run.returncode == 0 and "healthy" in run.stdout, run.stderr[-2000:]

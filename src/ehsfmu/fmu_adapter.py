@@ -4,6 +4,12 @@ This is the only module of the package that imports pythonfmu. It turns the fiel
 of a parameter dataclass into FMI parameters (start value, description and unit
 from the field), and rebuilds the dataclass from the values the importer set, so
 that the dataclass stays the single source of defaults and of allowed ranges.
+
+No exception may leave an adapter: pythonfmu 0.7.0's binary turns a Python exception
+into fmi2Fatal, and that path corrupts the host interpreter's memory (a later garbage
+collection in the host crashes). An adapter logs the error at error level instead
+(:meth:`FmuVariables.fail`) and refuses every later step with fmi2Discard
+(:meth:`FmuVariables.refuse_step`); pythonfmu cannot return fmi2Error.
 """
 from __future__ import annotations
 
@@ -30,6 +36,7 @@ class FmuVariables:
         self.slave = slave
         self.units: dict[str, str] = {}
         self.values: dict[str, object] = {}
+        self.failure = "not initialized"
 
     def signal(self, name: str, causality: str, unit: str, description: str, start: float = 0.0):
         """Register a real input or output stored as ``slave.<name>``."""
@@ -81,4 +88,11 @@ class FmuVariables:
 
     def fail(self, error: Exception) -> None:
         """Log ``error`` as an FMI error message (visible to the importer's logger)."""
-        self.slave.log(f"{type(error).__name__}: {error}", Fmi2Status.error)
+        self.failure = f"{type(error).__name__}: {error}"
+        self.slave.log(self.failure, Fmi2Status.error)
+
+    def refuse_step(self) -> bool:
+        """Log why the slave cannot step (failed initialization); returns False (fmi2Discard)."""
+        self.slave.log(f"cannot step: initialization failed: {self.failure}", Fmi2Status.error)
+        return False
+

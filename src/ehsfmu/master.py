@@ -333,7 +333,12 @@ class CoSimulation:
     @staticmethod
     def _call(instance, time, what, function, *args):
         try:
-            return function(*args)
+            value = function(*args)
+            # An FMU that cannot return fmi2Error (pythonfmu) reports through its log.
+            if not instance.log or all(status < 3 for status, _, _ in instance.log):
+                instance.log.clear()
+                return value
+            raise RuntimeError(f"{what} logged an error")
         except Exception as error:
             # The model's own error message comes before the wrapper's generic fatal one.
             by_status = {}
