@@ -23,6 +23,7 @@ class EHSPlant(Fmi2Slave):
         for name, unit, description in OUTPUTS:
             self.variables.signal(name, "output", unit, description)
         self.variables.parameters(PlantParameters())
+        self.variables.install_accessors()
         self.model = None
 
     def exit_initialization_mode(self):

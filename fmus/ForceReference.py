@@ -18,6 +18,7 @@ class ForceReference(Fmi2Slave):
         for name, unit, description in OUTPUTS:
             self.variables.signal(name, "output", unit, description)
         self.variables.parameters(ReferenceParameters())
+        self.variables.install_accessors()
         self.params = None
         self.start_time = 0.0
 

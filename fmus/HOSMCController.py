@@ -29,6 +29,7 @@ class HOSMCController(Fmi2Slave):
         for name, unit, description in OUTPUTS:
             self.variables.signal(name, "output", unit, description)
         self.variables.parameters(ControllerParameters())
+        self.variables.install_accessors()
         self.model = None
 
     def exit_initialization_mode(self):

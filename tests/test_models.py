@@ -312,3 +312,16 @@ def test_metrics_on_synthetic_signals():
     assert m.peak_vin == 2.0 and m.total_variation_vin == 2.0
     assert total_variation([0, 1, -1, 0]) == 4.0
     assert math.isnan(time_into_band(t, np.ones_like(t) * 5, r))
+
+
+@pytest.mark.parametrize("size", [3, 4, 5])
+def test_unrolled_rk4_equals_the_generic_one(size):
+    from ehsfmu.integrators import _rk4_any
+
+    def linear(t, x, scale):
+        return tuple(scale * (i + 1) * xi - 0.1 * x[(i + 1) % len(x)] for i, xi in enumerate(x))
+
+    state = tuple(0.3 * (i + 1) for i in range(size))
+    fast = rk4_advance(linear, state, 0.01, 7, (-2.0,))
+    generic = _rk4_any(linear, state, 0.01, 7, (-2.0,))
+    assert fast == pytest.approx(generic, rel=1e-14, abs=1e-15)

@@ -14,6 +14,7 @@ collection in the host crashes). An adapter logs the error at error level instea
 from __future__ import annotations
 
 from dataclasses import fields, is_dataclass
+from functools import partial
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -85,6 +86,30 @@ class FmuVariables:
             else:
                 kwargs[f.name] = self.values[f.name]
         return cls(**kwargs)
+
+    def install_accessors(self) -> None:
+        """Replace the slave's ``get_real``/``set_real`` with direct lookups.
+
+        pythonfmu's versions type-check every variable on every call; these are the
+        per-step cost of an FMU whose model is cheap. Call after all registrations.
+        """
+        slave = self.slave
+        getters, setters = {}, {}
+        for reference, variable in slave.vars.items():
+            if not isinstance(variable, Real):
+                continue
+            if variable.name in self.values:
+                getters[reference], setters[reference] = variable.getter, variable.setter
+            else:
+                getters[reference] = partial(getattr, slave, variable.name)
+                setters[reference] = partial(setattr, slave, variable.name)
+        slave.get_real = lambda references: [getters[r]() for r in references]
+
+        def set_real(references, values):
+            for r, value in zip(references, values):
+                setters[r](value)
+
+        slave.set_real = set_real
 
     def fail(self, error: Exception) -> None:
         """Log ``error`` as an FMI error message (visible to the importer's logger)."""

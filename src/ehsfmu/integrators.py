@@ -19,6 +19,15 @@ __all__ = ["rk4_advance"]
 
 def rk4_advance(rhs, state: tuple, step: float, n: int, args: tuple) -> tuple:
     """Advance ``state`` by ``step`` with ``n`` RK4 sub-steps of ``rhs(t, state, *args)``."""
+    size = len(state)
+    if size == 3:
+        return _rk4_3(rhs, state, step, n, args)
+    if size == 4:
+        return _rk4_4(rhs, state, step, n, args)
+    return _rk4_any(rhs, state, step, n, args)
+
+
+def _rk4_any(rhs, state, step, n, args):
     delta = step / n
     half = 0.5 * delta
     sixth = delta / 6.0
@@ -31,3 +40,37 @@ def rk4_advance(rhs, state: tuple, step: float, n: int, args: tuple) -> tuple:
         x = tuple(xi + sixth * (a + 2.0 * b + 2.0 * c + d)
                   for xi, a, b, c, d in zip(x, k1, k2, k3, k4))
     return x
+
+
+# Unrolled for the three- and four-state models: the hot path of every doStep.
+def _rk4_3(rhs, state, step, n, args):
+    delta = step / n
+    half = 0.5 * delta
+    sixth = delta / 6.0
+    x0, x1, x2 = state
+    for _ in range(n):
+        a0, a1, a2 = rhs(0.0, (x0, x1, x2), *args)
+        b0, b1, b2 = rhs(0.0, (x0 + half * a0, x1 + half * a1, x2 + half * a2), *args)
+        c0, c1, c2 = rhs(0.0, (x0 + half * b0, x1 + half * b1, x2 + half * b2), *args)
+        d0, d1, d2 = rhs(0.0, (x0 + delta * c0, x1 + delta * c1, x2 + delta * c2), *args)
+        x0 += sixth * (a0 + 2.0 * (b0 + c0) + d0)
+        x1 += sixth * (a1 + 2.0 * (b1 + c1) + d1)
+        x2 += sixth * (a2 + 2.0 * (b2 + c2) + d2)
+    return (x0, x1, x2)
+
+
+def _rk4_4(rhs, state, step, n, args):
+    delta = step / n
+    half = 0.5 * delta
+    sixth = delta / 6.0
+    x0, x1, x2, x3 = state
+    for _ in range(n):
+        a0, a1, a2, a3 = rhs(0.0, (x0, x1, x2, x3), *args)
+        b0, b1, b2, b3 = rhs(0.0, (x0 + half * a0, x1 + half * a1, x2 + half * a2, x3 + half * a3), *args)
+        c0, c1, c2, c3 = rhs(0.0, (x0 + half * b0, x1 + half * b1, x2 + half * b2, x3 + half * b3), *args)
+        d0, d1, d2, d3 = rhs(0.0, (x0 + delta * c0, x1 + delta * c1, x2 + delta * c2, x3 + delta * c3), *args)
+        x0 += sixth * (a0 + 2.0 * (b0 + c0) + d0)
+        x1 += sixth * (a1 + 2.0 * (b1 + c1) + d1)
+        x2 += sixth * (a2 + 2.0 * (b2 + c2) + d2)
+        x3 += sixth * (a3 + 2.0 * (b3 + c3) + d3)
+    return (x0, x1, x2, x3)

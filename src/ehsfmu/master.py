@@ -28,10 +28,10 @@ after its inputs have been set from the outputs of the components before it.
 """
 from __future__ import annotations
 
+import ctypes
 import shutil
 import tempfile
 import zipfile
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -79,15 +79,40 @@ def gauss_seidel_order(system: SystemDescription) -> list[str]:
     return order
 
 
-@dataclass
 class _Instance:
-    name: str
-    fmu: object
-    log: list
-    output_refs: list
-    output_names: list
-    input_refs: list
-    input_names: list
+    """One FMU instance with ctypes views of its inputs and outputs in the master's row buffer."""
+
+    def __init__(self, name, fmu, log, input_names, output_names, input_refs, output_refs, row,
+                 first_input, first_output):
+        self.name, self.fmu, self.log = name, fmu, log
+        self.input_names, self.output_names = input_names, output_names
+        self.n_in, self.n_out = len(input_refs), len(output_refs)
+        self._input_refs = (ctypes.c_uint * self.n_in)(*input_refs)
+        self._output_refs = (ctypes.c_uint * self.n_out)(*output_refs)
+        # views into the row buffer: fmi2GetReal writes there, fmi2SetReal reads there
+        self._inputs = (ctypes.c_double * self.n_in).from_buffer(row, first_input * 8)
+        self._outputs = (ctypes.c_double * self.n_out).from_buffer(row, first_output * 8)
+
+    def bind(self):
+        """Take the raw FMI functions (fmpy's wrappers cost more than the FMU call itself)."""
+        functions = self.fmu._functions
+        self.component = self.fmu.component
+        self.do_step = functions["fmi2DoStep"]
+        self._set_real = functions["fmi2SetReal"]
+        self._get_real = functions["fmi2GetReal"]
+
+    def set_inputs(self) -> int:
+        return self._set_real(self.component, self._input_refs, self.n_in, self._inputs)
+
+    def get_inputs(self) -> int:
+        return self._get_real(self.component, self._input_refs, self.n_in, self._inputs)
+
+    def get_outputs(self) -> int:
+        return self._get_real(self.component, self._output_refs, self.n_out, self._outputs) if self.n_out else 0
+
+
+def _raise_status(what, status):
+    raise RuntimeError(f"{what} returned status {status}")
 
 
 def _parse_value(kind: str, text: str, label: str):
@@ -192,13 +217,19 @@ class CoSimulation:
 
     @property
     def columns(self) -> list[str]:
-        """Recorded columns, ``component.connector`` for every input and output connector."""
+        """Recorded columns: per component its inputs, then its outputs, as ``component.connector``."""
         return [f"{c.name}.{n}" for c in self.system.components
-                for n, kind in c.connectors.items() if kind in ("input", "output")]
+                for kind in ("input", "output") for n in c.connector_names(kind)]
 
     def run(self, step: float | None = None, stop: float | None = None,
             algorithm: str = "gauss-seidel", start: float | None = None) -> np.ndarray:
         """Co-simulate and return a structured array with ``time`` and every connector.
+
+        The result is allocated once for all steps. Inside the step loop the master
+        calls the FMI functions through ctypes with value-reference and value arrays
+        built before the loop: every component's inputs and outputs live in one row
+        buffer that ``fmi2GetReal`` writes into directly, connections copy within it,
+        and each communication point copies the row into the result.
 
         Raises
         ------
@@ -224,6 +255,8 @@ class CoSimulation:
         dtype = [("time", "f8")] + [(c, "f8") for c in columns]
         result = np.zeros(n_steps + 1, dtype=dtype)
         plain = result.view(np.float64).reshape(n_steps + 1, len(dtype))
+        row = np.zeros(len(dtype))
+        column_of = {name: j for j, name in enumerate(columns, start=1)}
 
         order = (gauss_seidel_order(self.system) if algorithm == "gauss-seidel"
                  else [c.name for c in self.system.components])
@@ -232,79 +265,90 @@ class CoSimulation:
         try:
             for component in self.system.components:
                 description, unzipped, variables = self._model_descriptions[component.name]
-                log = _log_for(component.name)
                 fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipped,
                                 modelIdentifier=description.coSimulation.modelIdentifier,
                                 instanceName=component.name)
                 inputs = component.connector_names("input")
                 outputs = component.connector_names("output")
+                first = column_of[f"{component.name}.{inputs[0]}"] if inputs else 0
+                start_out = column_of[f"{component.name}.{outputs[0]}"] if outputs else 0
                 instances[component.name] = _Instance(
-                    component.name, fmu, log,
-                    [variables[n].valueReference for n in outputs], outputs,
-                    [variables[n].valueReference for n in inputs], inputs)
+                    component.name, fmu, _log_for(component.name), inputs, outputs,
+                    [variables[n].valueReference for n in inputs],
+                    [variables[n].valueReference for n in outputs], row, first, start_out)
                 fmu.instantiate(loggingOn=True, callbacks=_shared_callbacks())
                 fmu.setupExperiment(startTime=t0, stopTime=t_end)
-            for name, instance in instances.items():
+            for instance in instances.values():
+                instance.bind()
                 self._call(instance, t0, "enterInitializationMode", instance.fmu.enterInitializationMode)
                 self._apply_parameters(instance, t0)
 
-            # value of each output, by (component, connector), as last read
-            current: dict[tuple[str, str], float] = {}
+            # (target column, source column, factor, offset) of every connection into a component
             feeds = {name: [] for name in instances}
             for c in self.system.connections:
-                feeds[c.end_element].append((instances[c.end_element].input_names.index(c.end_connector),
-                                             (c.start_element, c.start_connector), c.factor, c.offset))
-            input_values = {name: np.array(instance.fmu.getReal(instance.input_refs)) if instance.input_refs
-                            else np.zeros(0) for name, instance in instances.items()}
-
-            def read_outputs(instance):
-                if instance.output_refs:
-                    for n, v in zip(instance.output_names, instance.fmu.getReal(instance.output_refs)):
-                        current[(instance.name, n)] = v
-
-            def write_inputs(instance, time):
-                if not feeds[instance.name]:
-                    return
-                values = input_values[instance.name]
-                for index, source, factor, offset in feeds[instance.name]:
-                    values[index] = factor * current[source] + offset
-                self._call(instance, time, "setReal", instance.fmu.setReal, instance.input_refs, values)
-
+                feeds[c.end_element].append((column_of[f"{c.end_element}.{c.end_connector}"],
+                                             column_of[f"{c.start_element}.{c.start_connector}"],
+                                             c.factor, c.offset))
             for instance in instances.values():
-                read_outputs(instance)
+                if instance.n_in:
+                    self._status(instance, t0, "getReal", instance.get_inputs())
+                self._status(instance, t0, "getReal", instance.get_outputs())
+
             for name in order:
                 instance = instances[name]
-                write_inputs(instance, t0)
+                for target, source, factor, offset in feeds[name]:
+                    row[target] = factor * row[source] + offset
+                if instance.n_in:
+                    self._status(instance, t0, "setReal", instance.set_inputs())
                 self._call(instance, t0, "exitInitializationMode", instance.fmu.exitInitializationMode)
-                read_outputs(instance)
-            slots = [(instances[c.split(".", 1)[0]], c.split(".", 1)[1]) for c in columns]
-
-            def record(row, time):
-                plain[row, 0] = time
-                for j, (instance, connector) in enumerate(slots, start=1):
-                    if connector in instance.output_names:
-                        plain[row, j] = current[(instance.name, connector)]
-                    else:
-                        plain[row, j] = input_values[instance.name][instance.input_names.index(connector)]
-
-            record(0, t0)
+                self._status(instance, t0, "getReal", instance.get_outputs())
+            row[0] = t0
+            plain[0] = row
             recorded = 1
+
             stepping = [instances[n] for n in order]
+            plans = [(i, [(t, s) for t, s, f, o in feeds[i.name] if f == 1.0 and o == 0.0],
+                      [(t, s, f, o) for t, s, f, o in feeds[i.name] if not (f == 1.0 and o == 0.0)])
+                     for i in stepping]
+            status = self._status
             for k in range(n_steps):
                 t = t0 + k * h
                 if algorithm == "gauss-seidel":
-                    for instance in stepping:
-                        write_inputs(instance, t)
-                        self._call(instance, t, "doStep", instance.fmu.doStep, t, h)
-                        read_outputs(instance)
+                    for instance, direct, scaled in plans:
+                        for target, source in direct:
+                            row[target] = row[source]
+                        for target, source, factor, offset in scaled:
+                            row[target] = factor * row[source] + offset
+                        if instance.n_in:
+                            code = instance.set_inputs()
+                            if code:
+                                status(instance, t, "setReal", code)
+                        code = instance.do_step(instance.component, t, h, 1)
+                        if code or instance.log:
+                            status(instance, t, "doStep", code)
+                        code = instance.get_outputs()
+                        if code:
+                            status(instance, t, "getReal", code)
                 else:
-                    for instance in stepping:
-                        write_inputs(instance, t)
-                    for instance in stepping:
-                        self._call(instance, t, "doStep", instance.fmu.doStep, t, h)
-                    for instance in stepping:
-                        read_outputs(instance)
-                record(k + 1, t0 + (k + 1) * h)
+                    for instance, direct, scaled in plans:
+                        for target, source in direct:
+                            row[target] = row[source]
+                        for target, source, factor, offset in scaled:
+                            row[target] = factor * row[source] + offset
+                    for instance, _, _ in plans:
+                        if instance.n_in:
+                            code = instance.set_inputs()
+                            if code:
+                                status(instance, t, "setReal", code)
+                        code = instance.do_step(instance.component, t, h, 1)
+                        if code or instance.log:
+                            status(instance, t, "doStep", code)
+                    for instance, _, _ in plans:
+                        code = instance.get_outputs()
+                        if code:
+                            status(instance, t, "getReal", code)
+                row[0] = t0 + (k + 1) * h
+                plain[k + 1] = row
                 recorded = k + 2
         except CoSimulationError as error:
             error.result = result[:recorded].copy()
@@ -316,11 +360,16 @@ class CoSimulation:
                 except Exception:
                     pass
                 try:
-                    # freeInstance() would also unload the library: see _extracted().
-                    instance.fmu.fmi2FreeInstance(instance.fmu.component)
+                    instance.fmu.freeInstance()
                 except Exception:
                     pass
         return result
+
+    def _status(self, instance, time, what, status):
+        """Raise if an FMI call returned an error status or the FMU logged an error."""
+        if status > 1 or any(s >= 3 for s, _, _ in instance.log):
+            self._call(instance, time, what, _raise_status, what, status)
+        instance.log.clear()
 
     def _apply_parameters(self, instance, time):
         for name, (variable, value) in self._assignments[instance.name].items():
@@ -366,13 +415,7 @@ _EXTRACT_ROOT: list[Path] = []
 
 
 def _extracted(fmu_path: Path) -> str:
-    """One extraction per FMU content for the whole process.
-
-    The FMU's shared library stays loaded once used: pythonfmu's binary must not be
-    unloaded while the host interpreter still holds objects created through it
-    (unloading it leads to crashes later in the process), and reusing the same path
-    makes every later instance share the one loaded copy.
-    """
+    """One extraction per FMU content for the whole process (repeated runs do not unzip again)."""
     import atexit
     import hashlib
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from functools import cached_property
 from typing import Any
 
 __all__ = [
@@ -119,12 +120,12 @@ class ActuatorParameters:
     def __post_init__(self):
         validate(self)
 
-    @property
+    @cached_property
     def gamma(self) -> float:
         """Flow factor :math:`\\gamma = A_1/A_2` of eq. (3) [-]."""
         return self.A1 / self.A2
 
-    @property
+    @cached_property
     def force_limits(self) -> tuple[float, float]:
         """Open interval of spring force [N] inside which both chamber volumes are positive."""
         return (-self.ks * self.V01 / self.A1, self.ks * self.V02 / self.A2)
