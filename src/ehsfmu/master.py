@@ -311,42 +311,42 @@ class CoSimulation:
                       [(t, s, f, o) for t, s, f, o in feeds[i.name] if not (f == 1.0 and o == 0.0)])
                      for i in stepping]
             status = self._status
+
+            def transfer(direct, scaled):
+                for target, source in direct:
+                    row[target] = row[source]
+                for target, source, factor, offset in scaled:
+                    row[target] = factor * row[source] + offset
+
+            def advance(instance, t):
+                if instance.n_in:
+                    code = instance.set_inputs()
+                    if code:
+                        status(instance, t, "setReal", code)
+                code = instance.do_step(instance.component, t, h, 1)
+                if code or instance.log:
+                    status(instance, t, "doStep", code)
+
+            def read(instance, t):
+                code = instance.get_outputs()
+                if code:
+                    status(instance, t, "getReal", code)
+
+            gauss_seidel = algorithm == "gauss-seidel"
             for k in range(n_steps):
                 t = t0 + k * h
-                if algorithm == "gauss-seidel":
+                if gauss_seidel:
                     for instance, direct, scaled in plans:
-                        for target, source in direct:
-                            row[target] = row[source]
-                        for target, source, factor, offset in scaled:
-                            row[target] = factor * row[source] + offset
-                        if instance.n_in:
-                            code = instance.set_inputs()
-                            if code:
-                                status(instance, t, "setReal", code)
-                        code = instance.do_step(instance.component, t, h, 1)
-                        if code or instance.log:
-                            status(instance, t, "doStep", code)
-                        code = instance.get_outputs()
-                        if code:
-                            status(instance, t, "getReal", code)
+                        transfer(direct, scaled)
+                        advance(instance, t)
+                        read(instance, t)
                 else:
-                    for instance, direct, scaled in plans:
-                        for target, source in direct:
-                            row[target] = row[source]
-                        for target, source, factor, offset in scaled:
-                            row[target] = factor * row[source] + offset
+                    for _, direct, scaled in plans:
+                        transfer(direct, scaled)
                     for instance, _, _ in plans:
-                        if instance.n_in:
-                            code = instance.set_inputs()
-                            if code:
-                                status(instance, t, "setReal", code)
-                        code = instance.do_step(instance.component, t, h, 1)
-                        if code or instance.log:
-                            status(instance, t, "doStep", code)
+                        advance(instance, t)
                     for instance, _, _ in plans:
-                        code = instance.get_outputs()
-                        if code:
-                            status(instance, t, "getReal", code)
+                        read(instance, t)
                 row[0] = t0 + (k + 1) * h
                 plain[k + 1] = row
                 recorded = k + 2
