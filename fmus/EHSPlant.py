@@ -26,6 +26,9 @@ class EHSPlant(Fmi2Slave):
         self.variables.install_accessors()
         self.model = None
 
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.variables.time = start_time
+
     def exit_initialization_mode(self):
         try:
             self.model = Plant(self.variables.build(PlantParameters))
@@ -37,12 +40,15 @@ class EHSPlant(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if self.model is None:
             return self.variables.refuse_step()
+        if not self.variables.begin_step(current_time, step_size):
+            return False
         try:
             self.model.advance(step_size, self.Vin, self.d1, self.d2)
         except Exception as error:  # no exception may reach pythonfmu (see ehsfmu.fmu_adapter)
             self.variables.fail(error)
             return False
         self._publish()
+        self.variables.end_step(current_time, step_size)
         return True
 
     def _publish(self):

@@ -23,7 +23,7 @@ class ForceReference(Fmi2Slave):
         self.start_time = 0.0
 
     def setup_experiment(self, start_time, stop_time, tolerance):
-        self.start_time = start_time
+        self.start_time = self.variables.time = start_time
 
     def exit_initialization_mode(self):
         try:
@@ -36,7 +36,10 @@ class ForceReference(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if self.params is None:
             return self.variables.refuse_step()
+        if not self.variables.begin_step(current_time, step_size):
+            return False
         self._publish(current_time + step_size)
+        self.variables.end_step(current_time, step_size)
         return True
 
     def _publish(self, time):

@@ -32,6 +32,9 @@ class HOSMCController(Fmi2Slave):
         self.variables.install_accessors()
         self.model = None
 
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.variables.time = start_time
+
     def exit_initialization_mode(self):
         try:
             self.model = HOSMC(self.variables.build(ControllerParameters))
@@ -43,12 +46,15 @@ class HOSMCController(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if self.model is None:
             return self.variables.refuse_step()
+        if not self.variables.begin_step(current_time, step_size):
+            return False
         try:
             self.model.advance(step_size)
             self._control()
         except Exception as error:  # no exception may reach pythonfmu (see ehsfmu.fmu_adapter)
             self.variables.fail(error)
             return False
+        self.variables.end_step(current_time, step_size)
         return True
 
     def _control(self):

@@ -13,6 +13,7 @@ collection in the host crashes). An adapter logs the error at error level instea
 """
 from __future__ import annotations
 
+import math
 from dataclasses import fields, is_dataclass
 from functools import partial
 
@@ -38,10 +39,14 @@ class FmuVariables:
         self.units: dict[str, str] = {}
         self.values: dict[str, object] = {}
         self.failure = "not initialized"
+        self.inputs: list[str] = []
+        self.time = 0.0
 
     def signal(self, name: str, causality: str, unit: str, description: str, start: float = 0.0):
         """Register a real input or output stored as ``slave.<name>``."""
         setattr(self.slave, name, float(start))
+        if causality == "input":
+            self.inputs.append(name)
         kind = Fmi2Causality.input if causality == "input" else Fmi2Causality.output
         extra = {"initial": Fmi2Initial.exact} if causality == "output" else {}
         self.slave.register_variable(Real(name, causality=kind, variability=Fmi2Variability.continuous,
@@ -110,6 +115,31 @@ class FmuVariables:
                 setters[r](value)
 
         slave.set_real = set_real
+
+    def begin_step(self, current_time: float, step_size: float) -> bool:
+        """Check a doStep request and the inputs; log the reason and return False to refuse it.
+
+        Refused: a step size that is not positive and finite, a step that does not start
+        at the FMU's current time, and any input that is NaN or infinite. The state is
+        left as it was, so the importer may retry (fmi2Discard).
+        """
+        if not (step_size > 0.0 and math.isfinite(step_size)):
+            return self._refuse(f"communication step size = {step_size!r} is invalid: allowed range > 0, finite")
+        if abs(current_time - self.time) > 1e-9 * max(1.0, abs(self.time)):
+            return self._refuse(f"doStep at t = {current_time!r} s, but the FMU is at t = {self.time!r} s")
+        slave = self.slave
+        for name in self.inputs:
+            value = getattr(slave, name)
+            if not math.isfinite(value):
+                return self._refuse(f"input {name} = {value!r} is invalid: allowed range finite")
+        return True
+
+    def end_step(self, current_time: float, step_size: float) -> None:
+        self.time = current_time + step_size
+
+    def _refuse(self, message: str) -> bool:
+        self.slave.log(message, Fmi2Status.error)
+        return False
 
     def fail(self, error: Exception) -> None:
         """Log ``error`` as an FMI error message (visible to the importer's logger)."""

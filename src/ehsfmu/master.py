@@ -182,6 +182,10 @@ class CoSimulation:
             if kind in ("input", "output", "parameter") and variable.causality != kind:
                 raise SspError(f"{self.system.path.name}: connector {component.name}.{connector} is "
                                f"{kind} in the SSD but {variable.causality} in {component.source}")
+            declared = component.types.get(connector)
+            if declared and declared != variable.type:
+                raise SspError(f"{self.system.path.name}: connector {component.name}.{connector} is "
+                               f"{declared} in the SSD but {variable.type} in {component.source}")
         return description, unzipped, variables
 
     def _check_parameters(self):

@@ -54,6 +54,7 @@ class Component:
     name: str
     source: str
     connectors: dict[str, str] = field(default_factory=dict)
+    types: dict[str, str] = field(default_factory=dict)
     parameters: dict[str, tuple[str, str]] = field(default_factory=dict)
 
     def connector_names(self, kind: str) -> list[str]:
@@ -155,6 +156,9 @@ def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription
                            "is not in the package")
         for connector in element.findall("ssd:Connectors/ssd:Connector", NS):
             component.connectors[connector.get("name")] = connector.get("kind")
+            for kind in ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary"):
+                if connector.find(f"ssc:{kind}", NS) is not None:
+                    component.types[connector.get("name")] = kind
         for binding in element.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             source = binding.get("source")
             if source is None:
@@ -190,6 +194,12 @@ def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription
                 raise SspError(f"{path.name}: connection {connection.start_element}.{connection.start_connector}"
                                f" -> {connection.end_element}.{connection.end_connector}: {end} has no "
                                f"{kinds[0]} connector {connector!r}")
+        start_type = known[connection.start_element].types.get(connection.start_connector)
+        end_type = known[connection.end_element].types.get(connection.end_connector)
+        if start_type and end_type and start_type != end_type:
+            raise SspError(f"{path.name}: connection {connection.start_element}.{connection.start_connector}"
+                           f" ({start_type}) -> {connection.end_element}.{connection.end_connector} "
+                           f"({end_type}) connects different types")
         connections.append(connection)
 
     experiment = root.find("ssd:DefaultExperiment", NS)

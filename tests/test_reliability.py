@@ -1,0 +1,284 @@
+"""Bad inputs, bad steps, life cycle and faults: clear messages, no crash, nothing lost."""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+from conftest import load_adapter
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ehsfmu.integrators import rk4_advance
+from ehsfmu.master import CoSimulation, CoSimulationError, simulate_ssp
+from ehsfmu.observers import high_gain_observer_gains, high_gain_observer_rhs
+from ehsfmu.parameters import ActuatorParameters
+from ehsfmu.plant import plant_input, pressure_rhs, reduced_from_pressure, reduced_rhs
+from ehsfmu.ssp import SspError, read_ssp
+
+
+def _slave(name, **values):
+    slave = load_adapter(name)(instance_name=name)
+    refs = {v.name: vr for vr, v in slave.vars.items()}
+    for key, value in values.items():
+        slave.set_real([refs[key]], [value])
+    slave.setup_experiment(0.0, None, None)
+    slave.exit_initialization_mode()
+    return slave, refs
+
+
+def _last_error(slave):
+    return slave.log_queue[-1].msg
+
+
+# --- bad inputs and bad steps (adapters in-process) -----------------------------------------
+
+@pytest.mark.parametrize("name,variable", [("EHSPlant", "Vin"), ("EHSPlant", "d2"),
+                                           ("HOSMCController", "F_meas"), ("HOSMCController", "d3F_ref")])
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_non_finite_inputs_are_refused_with_the_input_named(name, variable, value):
+    slave, refs = _slave(name)
+    outputs = [vr for vr, v in slave.vars.items() if v.causality.name == "output"]
+    before = slave.get_real(outputs)
+    slave.set_real([refs[variable]], [value])
+    assert slave.do_step(0.0, 1e-4) is False
+    assert f"input {variable} = {value!r} is invalid: allowed range finite" in _last_error(slave)
+    assert slave.get_real(outputs) == before  # the state is kept, outputs never NaN
+    slave.set_real([refs[variable]], [0.0])
+    assert slave.do_step(0.0, 1e-4) is True  # a retry with a good input works
+
+
+@pytest.mark.parametrize("name", ["EHSPlant", "HOSMCController", "ForceReference", "DisturbanceSource"])
+@pytest.mark.parametrize("step", [0.0, -1e-4, math.inf, math.nan])
+def test_bad_step_sizes_are_refused(name, step):
+    slave, _ = _slave(name)
+    assert slave.do_step(0.0, step) is False
+    assert "communication step size" in _last_error(slave) and "allowed range > 0" in _last_error(slave)
+
+
+@pytest.mark.parametrize("name", ["EHSPlant", "HOSMCController", "ForceReference"])
+def test_a_step_not_starting_at_the_current_time_is_refused(name):
+    slave, _ = _slave(name)
+    assert slave.do_step(0.0, 1e-3) is True
+    assert slave.do_step(0.5, 1e-3) is False
+    assert "doStep at t = 0.5 s, but the FMU is at t = 0.001 s" in _last_error(slave)
+    assert slave.do_step(1e-3, 1e-3) is True
+
+
+def test_a_huge_step_is_sub_stepped():
+    one, refs = _slave("EHSPlant", Vin=0.5)
+    many, _ = _slave("EHSPlant", Vin=0.5)
+    assert one.do_step(0.0, 1.0) is True
+    for k in range(10):
+        assert many.do_step(k * 0.1, 0.1) is True
+    names = ["F", "dF", "P1", "P2"]
+    np.testing.assert_allclose(one.get_real([refs[n] for n in names]), many.get_real([refs[n] for n in names]),
+                               rtol=1e-8, atol=1e-6)
+
+
+def test_step_before_initialization_is_refused():
+    slave = load_adapter("HOSMCController")(instance_name="early")
+    assert slave.do_step(0.0, 1e-4) is False
+    assert "cannot step: initialization failed: not initialized" in _last_error(slave)
+
+
+def test_two_instances_of_an_adapter_are_independent():
+    first, refs = _slave("HOSMCController", eps=0.01, F_ref=1200.0)
+    second, _ = _slave("HOSMCController", eps=0.05, F_ref=1200.0)
+    alone, _ = _slave("HOSMCController", eps=0.01, F_ref=1200.0)
+    for k in range(50):
+        for slave in (first, second, alone):
+            slave.set_real([refs["F_meas"]], [2.0 * k])
+            slave.do_step(k * 1e-4, 1e-4)
+    names = [refs[n] for n in ("Vin", "xhat1", "xhat2", "xhat3")]
+    assert first.get_real(names) == alone.get_real(names) != second.get_real(names)
+
+
+# --- built FMUs through fmpy ----------------------------------------------------------------
+
+@pytest.mark.fmu
+def test_raw_set_real_of_a_bad_parameter_logs_and_every_step_is_discarded(built):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+
+    path = str(built / "fmus" / "HOSMCController.fmu")
+    description = read_model_description(path)
+    refs = {v.name: v.valueReference for v in description.modelVariables}
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(path), modelIdentifier="HOSMCController",
+                    instanceName="raw")
+    fmu.instantiate(loggingOn=True)
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.setReal([refs["eps"]], [-0.5])
+    fmu.exitInitializationMode()  # pythonfmu cannot return fmi2Error: the error is in the log
+    with pytest.raises(FMICallException, match="status 2"):
+        fmu.doStep(0.0, 1e-4)
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+@pytest.mark.fmu
+def test_nan_on_an_input_stops_the_run_with_the_input_named(ssp, tmp_path):
+    changed = _rewrite_ssd(ssp, tmp_path,
+                           b'<ssd:Connection startElement="disturbance" startConnector="d1" endElement="plant" '
+                           b'endConnector="d1"/>', b"")
+    with CoSimulation(changed, "fig3", {"plant.d1": math.nan}) as cosim:
+        with pytest.raises(CoSimulationError, match=r"plant failed in doStep at t = 0 s: input d1 = nan is invalid"):
+            cosim.run(step=1e-4, stop=1e-2)
+
+
+@pytest.mark.fmu
+def test_instantiate_and_free_1000_times_without_memory_growth(ssp):
+    script = f"""
+import resource
+from ehsfmu.master import CoSimulation
+cosim = CoSimulation({str(ssp)!r}, "fig3")
+cosim.run(step=1e-4, stop=2e-4)
+def rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
+start = rss()
+for _ in range(250):  # four FMUs each: 1000 instantiate/free
+    cosim.run(step=1e-4, stop=2e-4)
+print(rss() - start)
+"""
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert float(run.stdout.split()[-1]) < 40.0
+
+
+@pytest.mark.fmu
+def test_two_systems_in_one_process_stay_independent(ssp):
+    first = CoSimulation(ssp, "fig3")
+    second = CoSimulation(ssp, "fig6")
+    a1 = first.run(step=1e-4, stop=0.05)
+    b = second.run(step=1e-4, stop=0.05)
+    a2 = first.run(step=1e-4, stop=0.05)
+    assert a1.tobytes() == a2.tobytes() and a1.tobytes() != b.tobytes()
+    first.close()
+    second.close()
+
+
+def _rewrite_ssd(ssp, tmp_path, old: bytes, new: bytes):
+    target = tmp_path / "changed.ssp"
+    with zipfile.ZipFile(ssp) as source, zipfile.ZipFile(target, "w") as out:
+        for item in source.namelist():
+            data = source.read(item)
+            if item == "SystemStructure.ssd":
+                assert old in data
+                data = data.replace(old, new)
+            out.writestr(item, data)
+    return target
+
+
+@pytest.mark.fmu
+def test_a_connection_of_mismatched_types_is_one_clear_error(ssp, tmp_path):
+    changed = _rewrite_ssd(ssp, tmp_path, b'<ssd:Connector name="F_meas" kind="input"><ssc:Real unit="N"/>',
+                           b'<ssd:Connector name="F_meas" kind="input"><ssc:Integer/>')
+    with pytest.raises(SspError, match=r"plant.F \(Real\) -> controller.F_meas \(Integer\) connects different types"):
+        read_ssp(changed)
+
+
+@pytest.mark.fmu
+def test_an_ssv_with_a_bad_value_fails_with_the_fmus_message(ssp, tmp_path):
+    target = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(ssp) as source, zipfile.ZipFile(target, "w") as out:
+        for item in source.namelist():
+            data = source.read(item)
+            if item == "resources/fig3.ssv":
+                data = data.replace(b'name="controller.a"><ssv:Real value="10"', b'name="controller.a"><ssv:Real value="-3"')
+            out.writestr(item, data)
+    run = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(target), "--stop", "0.01"],
+                         capture_output=True, text=True)
+    assert run.returncode == 1
+    assert run.stderr.strip().count("\n") == 0
+    assert "controller failed in exitInitializationMode" in run.stderr and "a = -3.0 is invalid" in run.stderr
+
+
+@pytest.mark.fmu
+def test_a_disturbance_that_drives_the_plant_into_the_singularity_keeps_the_rows(ssp, tmp_path):
+    out = tmp_path / "partial.csv"
+    run = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(ssp), "--stop", "2",
+                          "--set", "disturbance.d2_amplitude=5e7", "--output", str(out)],
+                         capture_output=True, text=True)
+    assert run.returncode == 1 and "plant failed in doStep" in run.stderr and "chamber volume" in run.stderr
+    rows = np.genfromtxt(out, delimiter=",", names=True)
+    assert len(rows) > 10 and np.all(np.isfinite(rows["plantF"]))
+
+
+# --- property tests on the pure models ------------------------------------------------------
+
+def _scaled(name):
+    default = getattr(ActuatorParameters(), name)
+    return st.floats(0.5 * default, 1.5 * default)
+
+
+actuators = st.builds(ActuatorParameters, **{n: _scaled(n) for n in
+                                             ("beta_e", "K", "A1", "A2", "V01", "V02", "m", "c", "ks")})
+
+
+@settings(max_examples=60, deadline=None)
+@given(p=actuators, fraction=st.floats(-0.95, 0.95), rate=st.floats(-2e4, 2e4),
+       fh=st.floats(-2e4, 2e4), v_in=st.floats(-30, 30), d1=st.floats(-50, 50), d2=st.floats(-500, 500))
+def test_random_valid_states_give_finite_derivatives_and_both_models_agree(p, fraction, rate, fh, v_in, d1, d2):
+    low, high = p.force_limits
+    force = fraction * (high if fraction > 0 else -low)
+    x = (force, rate, fh)
+    reduced = reduced_rhs(0.0, x, v_in, p, d1, d2)
+    assert all(math.isfinite(v) for v in reduced)
+    pressure_state = (force / p.ks, rate / p.ks, fh / p.A1, 0.0)
+    dL, dv, dP1, dP2 = pressure_rhs(0.0, pressure_state, v_in, p, d1, d2)
+    mapped = (p.ks * dL, p.ks * dv, p.A1 * dP1 - p.A2 * dP2)
+    np.testing.assert_allclose(mapped, reduced, rtol=1e-9, atol=1e-6 * (1 + max(map(abs, reduced))))
+    assert reduced_from_pressure(pressure_state, p) == pytest.approx(x, rel=1e-12, abs=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(error=st.tuples(st.floats(-100, 100), st.floats(-2000, 2000), st.floats(-100, 100)))
+def test_the_observer_error_decays_for_random_initial_errors(error):
+    p = ActuatorParameters()
+    theta = high_gain_observer_gains(0.01, p)
+
+    def joint(t, state, v_in):
+        x, xhat = state[:3], state[3:]
+        return reduced_rhs(t, x, v_in, p) + high_gain_observer_rhs(t, xhat, x[0], plant_input(v_in, x[1], p), p, theta)
+
+    state = (0.0, 0.0, 0.0, *error)
+    for k in range(5000):
+        state = rk4_advance(joint, state, 1e-4, 1, (1.0,))
+    initial = max(abs(e) for e in error) + 1.0
+    assert abs(state[0] - state[3]) < 1e-3 * initial
+
+
+@pytest.mark.fmu
+def test_reset_then_rerun_is_bit_identical(built):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    path = str(built / "fmus" / "EHSPlant.fmu")
+    description = read_model_description(path)
+    refs = {v.name: v.valueReference for v in description.modelVariables}
+    outputs = [refs[n] for n in ("F", "dF", "Fh", "P1", "P2")]
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(path), modelIdentifier="EHSPlant",
+                    instanceName="reset")
+    fmu.instantiate()
+    runs = []
+    for _ in range(2):
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.setReal([refs["ks"]], [1.1e5])
+        fmu.exitInitializationMode()
+        trace = []
+        for k in range(200):
+            fmu.setReal([refs["Vin"]], [2.0 * math.sin(k * 0.01)])
+            fmu.doStep(k * 1e-4, 1e-4)
+            trace.append(fmu.getReal(outputs))
+        runs.append(np.array(trace))
+        fmu.reset()
+    fmu.terminate()
+    fmu.freeInstance()
+    assert runs[0].tobytes() == runs[1].tobytes() and np.abs(runs[0]).max() > 0
