@@ -115,25 +115,25 @@ def _raise_status(what, status):
     raise RuntimeError(f"{what} returned status {status}")
 
 
+def _parse_boolean(text: str) -> bool:
+    lowered = str(text).strip().lower()
+    if lowered in ("1", "true"):
+        return True
+    if lowered in ("0", "false"):
+        return False
+    raise ValueError(text)
+
+
+_PARSERS = {"Real": float, "Integer": int, "Boolean": _parse_boolean}
+
+
 def _parse_value(kind: str, text: str, label: str):
+    if kind not in _PARSERS:
+        raise ParameterError(f"{label}: unsupported type {kind}")
     try:
-        if kind == "Real":
-            return float(text)
-        if kind == "Integer":
-            return int(text)
-        if kind == "Boolean":
-            lowered = str(text).strip().lower()
-            if lowered in ("1", "true"):
-                return True
-            if lowered in ("0", "false"):
-                return False
-            raise ValueError
+        return _PARSERS[kind](text)
     except ValueError:
-        pass
-    else:
-        if kind in ("Real", "Integer", "Boolean"):
-            raise ParameterError(f"{label}: unsupported type {kind}")
-    raise ParameterError(f"{label} = {text!r} is not a valid {kind}")
+        raise ParameterError(f"{label} = {text!r} is not a valid {kind}") from None
 
 
 class CoSimulation:
