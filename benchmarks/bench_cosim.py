@@ -149,7 +149,8 @@ def peak_rss_of_child(stop) -> tuple[float, float]:
             "from ehsfmu.master import CoSimulation;"
             f"c = CoSimulation({str(SSP)!r}, 'fig3');"
             f"t = time.perf_counter(); r = c.run(step={STEP}, stop={stop});"
-            "print(time.perf_counter() - t, len(r))")
+            "print(time.perf_counter() - t, len(r));"
+            "from ehsfmu.master import exit_process; exit_process(0)")
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
@@ -221,4 +222,7 @@ def main():
 
 
 if __name__ == "__main__":
+    from ehsfmu.master import exit_process
+
     main()
+    exit_process(0)

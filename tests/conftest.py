@@ -10,6 +10,18 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def pytest_sessionfinish(session, exitstatus):
+    session.config._ehsfmu_exitstatus = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    """End the test process without the FMU binaries' native teardown (see ehsfmu.master.exit_process)."""
+    from ehsfmu.master import exit_process, fmus_loaded
+
+    if fmus_loaded():
+        exit_process(getattr(config, "_ehsfmu_exitstatus", 1))
+
+
 @pytest.fixture(scope="session")
 def root() -> Path:
     return ROOT

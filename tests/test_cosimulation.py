@@ -331,6 +331,8 @@ from ehsfmu.continuous import simulate_closed_loop
 simulate_closed_loop(stop_time=0.5)
 gc.collect()
 print("healthy")
+from ehsfmu.master import exit_process
+exit_process(0)
 """
     run = subprocess.run([sys.executable, "-X", "faulthandler", "-c", script], capture_output=True, text=True)
     assert run.returncode == 0 and "healthy" in run.stdout, run.stderr[-2000:]

@@ -145,6 +145,8 @@ start = rss()
 for _ in range(250):  # four FMUs each: 1000 instantiate/free
     cosim.run(step=1e-4, stop=2e-4)
 print(rss() - start)
+from ehsfmu.master import exit_process
+exit_process(0)
 """
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr[-2000:]

@@ -192,5 +192,15 @@ def main(argv=None) -> int:
         return 1
 
 
+def run() -> None:
+    """Console entry point: :func:`main`, then an exit that skips the FMU binaries' teardown."""
+    from .master import exit_process, fmus_loaded
+
+    status = main()
+    if fmus_loaded():
+        exit_process(status)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

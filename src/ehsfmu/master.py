@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import sys
 import tempfile
 import zipfile
 from pathlib import Path
@@ -39,7 +40,7 @@ import numpy as np
 from .ssp import SspError, SystemDescription, read_ssp
 
 __all__ = ["CoSimulationError", "ParameterError", "CoSimulation", "simulate_ssp", "write_csv",
-           "gauss_seidel_order"]
+           "gauss_seidel_order", "exit_process", "fmus_loaded"]
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
@@ -364,7 +365,8 @@ class CoSimulation:
                 except Exception:
                     pass
                 try:
-                    instance.fmu.freeInstance()
+                    # not freeInstance(): that also unloads the library, see _extracted()
+                    instance.fmu.fmi2FreeInstance(instance.fmu.component)
                 except Exception:
                     pass
         return result
@@ -419,7 +421,14 @@ _EXTRACT_ROOT: list[Path] = []
 
 
 def _extracted(fmu_path: Path) -> str:
-    """One extraction per FMU content for the whole process (repeated runs do not unzip again)."""
+    """One extraction per FMU content for the whole process.
+
+    The master never unloads an FMU's library: pythonfmu 0.7.0's binary leaves Python
+    objects behind whose code lives in the library, so unloading it can corrupt the
+    interpreter later. Reusing one path per FMU makes every instance share the one
+    loaded copy. Its C++ teardown is equally unsafe at interpreter exit: end a process
+    that ran FMUs with :func:`exit_process`.
+    """
     import atexit
     import hashlib
 
@@ -440,6 +449,30 @@ def _log_for(instance_name: str) -> list:
     """A fresh message list for ``instance_name``, filled by the shared logger callback."""
     _LOGS[instance_name] = []
     return _LOGS[instance_name]
+
+
+def fmus_loaded() -> bool:
+    """Whether this process has loaded an FMU through the master."""
+    return bool(_EXTRACTED)
+
+
+def exit_process(status: int) -> None:
+    """End the process with ``status`` without the native teardown of loaded FMU libraries.
+
+    After pythonfmu FMUs ran, the interpreter's normal shutdown can abort with heap
+    corruption in the FMU binary's teardown (seen rarely, in short-lived processes).
+    This flushes the standard streams, removes the extracted FMUs and calls ``os._exit``.
+    """
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:
+            pass
+    if _EXTRACT_ROOT:
+        shutil.rmtree(_EXTRACT_ROOT[0], ignore_errors=True)
+    os._exit(status)
 
 
 def _shared_callbacks():
