@@ -22,7 +22,7 @@ from pythonfmu.enums import Fmi2Status
 
 from .parameters import describe_range
 
-__all__ = ["FmuVariables"]
+__all__ = ["FmuVariables", "TimeSignal"]
 
 
 class FmuVariables:
@@ -151,3 +151,58 @@ class FmuVariables:
         self.slave.log(f"cannot step: initialization failed: {self.failure}", Fmi2Status.error)
         return False
 
+
+
+class TimeSignal:
+    """Life cycle of a slave whose outputs are a function of time only: ``signal(t, params)``.
+
+    Used by composition, not as a base class: pythonfmu's runtime looks the slave class
+    up in the adapter module, and a second Fmi2Slave subclass there makes the second
+    instantiation in a process crash. Outputs are published for the start time at the
+    end of initialization and for ``t + h`` after each step, exact on any time grid.
+
+    Parameters
+    ----------
+    slave : pythonfmu.Fmi2Slave
+        The adapter; its outputs are stored as its attributes.
+    parameters : type
+        The parameter dataclass (start values, units, ranges).
+    outputs : sequence of (name, unit, description)
+        The outputs, in the order ``signal`` returns them.
+    signal : callable
+        ``signal(t, params) -> tuple`` of output values.
+    """
+
+    def __init__(self, slave, parameters, outputs, signal):
+        self.slave, self.parameters, self.signal = slave, parameters, signal
+        self.names = [name for name, _, _ in outputs]
+        self.variables = FmuVariables(slave)
+        for name, unit, description in outputs:
+            self.variables.signal(name, "output", unit, description)
+        self.variables.parameters(parameters())
+        self.variables.install_accessors()
+        self.params = None
+
+    def setup(self, start_time: float) -> None:
+        self.variables.time = start_time
+
+    def initialize(self) -> None:
+        try:
+            self.params = self.variables.build(self.parameters)
+        except ValueError as error:
+            self.variables.fail(error)
+            return
+        self._publish(self.variables.time)
+
+    def step(self, current_time: float, step_size: float) -> bool:
+        if self.params is None:
+            return self.variables.refuse_step()
+        if not self.variables.begin_step(current_time, step_size):
+            return False
+        self._publish(current_time + step_size)
+        self.variables.end_step(current_time, step_size)
+        return True
+
+    def _publish(self, time: float) -> None:
+        for name, value in zip(self.names, self.signal(time, self.params)):
+            setattr(self.slave, name, value)
