@@ -192,7 +192,7 @@ def test_an_ssv_with_a_bad_value_fails_with_the_fmus_message(ssp, tmp_path):
         for item in source.namelist():
             data = source.read(item)
             if item == "resources/fig3.ssv":
-                data = data.replace(b'name="controller.a"><ssv:Real value="10"', b'name="controller.a"><ssv:Real value="-3"')
+                data = data.replace(b'name="HOSMC.a"><ssv:Real value="10"', b'name="HOSMC.a"><ssv:Real value="-3"')
             out.writestr(item, data)
     run = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(target), "--stop", "0.01"],
                          capture_output=True, text=True)

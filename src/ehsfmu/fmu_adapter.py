@@ -22,7 +22,7 @@ from pythonfmu.enums import Fmi2Status
 
 from .parameters import describe_range
 
-__all__ = ["FmuVariables", "TimeSignal"]
+__all__ = ["FmuVariables", "TimeSignal", "SampledController", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUT"]
 
 
 class FmuVariables:
@@ -206,3 +206,79 @@ class TimeSignal:
     def _publish(self, time: float) -> None:
         for name, value in zip(self.names, self.signal(time, self.params)):
             setattr(self.slave, name, value)
+
+
+#: The inputs every force controller of the project has (the swappable interface).
+CONTROLLER_INPUTS = (("F_meas", "N", "measured force"), ("F_ref", "N", "desired force"),
+                     ("dF_ref", "N/s", "first derivative of the desired force"),
+                     ("d2F_ref", "N/s2", "second derivative of the desired force"),
+                     ("d3F_ref", "N/s3", "third derivative of the desired force"))
+#: The output every force controller has; diagnostics follow it.
+CONTROLLER_OUTPUT = ("Vin", "V", "valve voltage")
+
+
+class SampledController:
+    """Life cycle of a force-controller slave around a sampled-data model (by composition).
+
+    The model (``ehsfmu.control.HOSMC``, ``ehsfmu.backstepping.PIOBC``,
+    ``ehsfmu.pi_control.PIForceController``) offers ``sample(y, reference) -> Vin`` and
+    ``advance(h)``. At the end of initialization and of every doStep the inputs are
+    sampled and Vin is computed; doStep first advances the model over the step with the
+    previous sample. The slave has the inputs :data:`CONTROLLER_INPUTS`, the output Vin
+    and the diagnostic outputs that ``diagnostics(model)`` returns, in order.
+
+    Parameters
+    ----------
+    slave : pythonfmu.Fmi2Slave
+    parameters : type
+        The parameter dataclass.
+    model : type
+        The model class, built from the parameter dataclass.
+    diagnostics : sequence of (name, unit, description)
+        Outputs after Vin.
+    publish : callable
+        ``publish(model) -> tuple`` of the diagnostic values.
+    """
+
+    def __init__(self, slave, parameters, model, diagnostics, publish):
+        self.slave, self.parameters, self.model_class, self.publish = slave, parameters, model, publish
+        self.variables = FmuVariables(slave)
+        for name, unit, description in CONTROLLER_INPUTS:
+            self.variables.signal(name, "input", unit, description)
+        for name, unit, description in (CONTROLLER_OUTPUT, *diagnostics):
+            self.variables.signal(name, "output", unit, description)
+        self.names = [name for name, _, _ in diagnostics]
+        self.variables.parameters(parameters())
+        self.variables.install_accessors()
+        self.model = None
+
+    def setup(self, start_time: float) -> None:
+        self.variables.time = start_time
+
+    def initialize(self) -> None:
+        try:
+            self.model = self.model_class(self.variables.build(self.parameters))
+            self._control()
+        except (ValueError, ArithmeticError) as error:
+            self.model = None
+            self.variables.fail(error)
+
+    def step(self, current_time: float, step_size: float) -> bool:
+        if self.model is None:
+            return self.variables.refuse_step()
+        if not self.variables.begin_step(current_time, step_size):
+            return False
+        try:
+            self.model.advance(step_size)
+            self._control()
+        except Exception as error:  # no exception may reach pythonfmu (module docstring)
+            self.variables.fail(error)
+            return False
+        self.variables.end_step(current_time, step_size)
+        return True
+
+    def _control(self) -> None:
+        slave = self.slave
+        slave.Vin = self.model.sample(slave.F_meas, (slave.F_ref, slave.dF_ref, slave.d2F_ref, slave.d3F_ref))
+        for name, value in zip(self.names, self.publish(self.model)):
+            setattr(slave, name, value)

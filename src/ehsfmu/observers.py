@@ -44,6 +44,35 @@ This plant's oil-column mode (about 2800 rad/s) is faster than :math:`1/\varepsi
 for the paper's :math:`\varepsilon = 0.01`: linearised at rest, the error dynamics
 :math:`J - \theta C` have one real pole near :math:`-3/\varepsilon` and keep the
 lightly damped oil-column pair of the plant (tested in ``tests/test_models.py``).
+
+**Proportional-integral observer (PIO)** of the paper's baseline (its reference [26],
+whose equations are not public; this is a reconstruction):
+
+.. math::
+
+    \dot{\hat x} = f(\hat x, u) + \ell\,(y - \hat x_1) + \iota\,\sigma,\qquad
+    \dot\sigma = y - \hat x_1,
+
+with the paper's gains :math:`L_1 = [0.181\ 0.016\ 0.104]^T`, :math:`L_2 = [0\ 0\ 10^4]^T`
+read on scaled states and time: :math:`\xi_1 = F` [N], :math:`\xi_2 = \dot F` [N per time
+unit], :math:`\xi_3 = F_h/A_1` (the load pressure, [Pa]), :math:`\tau = t/T_o`. Written in
+SI units, :math:`\xi = N^{-1}x` with :math:`N = \mathrm{diag}(n_1, n_2, n_3) =
+\mathrm{diag}(1, 1/T_o, A_1)` and :math:`\sigma_\tau = \sigma/(n_1T_o)`, the observer
+:math:`d\hat\xi/d\tau = T_oN^{-1}f + L_1(\xi_1 - \hat\xi_1) + L_2\sigma_\tau` becomes the one
+above with
+
+.. math::
+
+    \ell_i = \frac{n_i L_{1,i}}{n_1T_o},\qquad \iota_i = \frac{n_i L_{2,i}}{n_1T_o^2}.
+
+Read in plain SI units (:math:`T_o` = 1 s, :math:`\xi_3 = F_h`) the gains are too small to
+matter: linearised at F = 1200 N the error poles are :math:`-0.09 \pm 5.1j` and the plant's own
+oil-column pair :math:`-41.7 \pm 2782j`. With :math:`T_o` = 1 ms and the load pressure in Pa
+(:math:`\ell = [181,\ 1.6\cdot10^4,\ 0.256]`, :math:`\iota_3 = 2.46\cdot10^4`) they are
+:math:`-90.5 \pm 237j` and :math:`-41.7 \pm 2773j`: of the readings with time in s, ms,
+:math:`1/\omega_h` or :math:`1/\sqrt{k_s/m}`, force in N or kN and the third state as force or
+load pressure in Pa, bar or MPa, this one has the fastest slowest pole, so it is the default.
+The small proportional gains cannot damp the oil-column mode in any reading.
 """
 from __future__ import annotations
 
@@ -53,7 +82,7 @@ from .parameters import ActuatorParameters
 from .plant import coupling_gains
 
 __all__ = ["lyapunov_gain_vector", "high_gain_observer_gains", "high_gain_observer_rhs",
-           "chain_observer_gains", "uncertain_observer_rhs"]
+           "chain_observer_gains", "uncertain_observer_rhs", "pio_gains", "pio_rhs"]
 
 _A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
 _C = np.array([[1.0, 0.0, 0.0]])
@@ -110,3 +139,34 @@ def uncertain_observer_rhs(t: float, qhat, y: float, u: float, p: ActuatorParame
     return (q2 + gains[0] * innovation,
             q3 + gains[1] * innovation,
             -ks_m * (1.0 + g1_) * q2 - p.c / p.m * q3 + ks_m * g2_ * u + gains[2] * innovation)
+
+
+def pio_gains(proportional, integral, time_unit: float, p: ActuatorParameters):
+    """SI gains :math:`(\ell, \iota)` of the PIO from the scaled gains :math:`L_1, L_2`.
+
+    Parameters
+    ----------
+    proportional, integral : sequence of 3 float
+        :math:`L_1` and :math:`L_2` on the scaled states (force, force rate per time unit,
+        load pressure in Pa).
+    time_unit : float
+        :math:`T_o` [s].
+    """
+    if not time_unit > 0.0:
+        raise ValueError(f"observer_time_unit = {time_unit!r} is invalid: allowed range > 0")
+    scale = (1.0, 1.0 / time_unit, p.A1)
+    return (tuple(n * g / time_unit for n, g in zip(scale, proportional)),
+            tuple(n * g / time_unit ** 2 for n, g in zip(scale, integral)))
+
+
+def pio_rhs(t: float, state, y: float, u: float, p: ActuatorParameters, gains) -> tuple:
+    r"""Right-hand side of the PIO on :math:`(\hat x_1, \hat x_2, \hat x_3, \sigma)`."""
+    x1, x2, x3, sigma = state
+    (l1, l2, l3), (i1, i2, i3) = gains
+    g1_, g2_ = coupling_gains(x1, p)
+    innovation = y - x1
+    ks_m = p.ks / p.m
+    return (x2 + l1 * innovation + i1 * sigma,
+            -ks_m * x1 - p.c / p.m * x2 + ks_m * x3 + l2 * innovation + i2 * sigma,
+            -g1_ * x2 + g2_ * u + l3 * innovation + i3 * sigma,
+            innovation)

@@ -30,6 +30,8 @@ __all__ = [
     "ControllerParameters",
     "ReferenceParameters",
     "DisturbanceParameters",
+    "PIOBCParameters",
+    "PIParameters",
     "SWITCHING_LAWS",
     "OBSERVERS",
     "REFERENCE_MODES",
@@ -177,6 +179,56 @@ class ControllerParameters:
     xhat2_0: float = _field(0.0, "N/s", "initial estimate of dF/dt")
     xhat3_0: float = _field(0.0, "N", "initial estimate of P1*A1 - P2*A2")
     max_step: float = _field(1e-4, "s", "largest internal RK4 step of the observer", low=0.0)
+
+    def __post_init__(self):
+        validate(self)
+
+
+@dataclass(frozen=True)
+class PIOBCParameters:
+    """Reconstructed PI observer and backstepping law of the paper's reference [26].
+
+    Gains are those printed in Sec. V-A; they act on scaled states and scaled time
+    (see :mod:`ehsfmu.backstepping`), whose units are the two time-unit fields.
+    """
+
+    nominal: ActuatorParameters = field(default_factory=ActuatorParameters)
+    L1_1: float = _field(0.181, "", "proportional observer gain on the force (scaled units)")
+    L1_2: float = _field(0.016, "", "proportional observer gain on the force rate (scaled units)")
+    L1_3: float = _field(0.104, "", "proportional observer gain on the load pressure (scaled units)")
+    L2_1: float = _field(0.0, "", "integral observer gain on the force (scaled units)")
+    L2_2: float = _field(0.0, "", "integral observer gain on the force rate (scaled units)")
+    L2_3: float = _field(1e4, "", "integral observer gain on the load pressure (scaled units)")
+    k1: float = _field(1.5, "", "backstepping gain of the force error (scaled time)", low=0.0)
+    k2: float = _field(1.0, "", "backstepping gain of the force-rate error (scaled time)", low=0.0)
+    k3: float = _field(1.0, "", "backstepping gain of the force-acceleration error (scaled time)", low=0.0)
+    observer_time_unit: float = _field(1e-3, "s", "time unit of the observer's scaled equations", low=0.0)
+    control_time_unit: float = _field(0.06, "s", "time unit of the backstepping law's scaled equations",
+                                      low=0.0)
+    saturate_output: bool = _field(False, "", "clip the output voltage to +-Vmax")
+    Vmax: float = _field(10.0, "V", "output voltage limit, used when saturate_output is set", low=0.0)
+    xhat1_0: float = _field(0.0, "N", "initial estimate of F")
+    xhat2_0: float = _field(0.0, "N/s", "initial estimate of dF/dt")
+    xhat3_0: float = _field(0.0, "N", "initial estimate of P1*A1 - P2*A2")
+    max_step: float = _field(1e-4, "s", "largest internal RK4 step of the observer", low=0.0)
+
+    def __post_init__(self):
+        validate(self)
+
+
+@dataclass(frozen=True)
+class PIParameters:
+    """Industrial PI force loop on the measured force, with output limit and anti-windup.
+
+    The default gains follow the tuning rule of :func:`ehsfmu.pi_control.pi_tuning`
+    for the paper's actuator (to three digits).
+    """
+
+    Kp: float = _field(0.136, "V/N", "proportional gain", low=0.0, low_open=False)
+    Ki: float = _field(0.671, "V/(N.s)", "integral gain", low=0.0, low_open=False)
+    saturate_output: bool = _field(True, "", "clip the output voltage to +-Vmax (anti-windup by "
+                                   "conditional integration)")
+    Vmax: float = _field(10.0, "V", "output voltage limit, used when saturate_output is set", low=0.0)
 
     def __post_init__(self):
         validate(self)
