@@ -128,18 +128,34 @@ class PIOBC:
         """:math:`\\sigma = \\int (y - \\hat x_1)\\,dt` [N·s]."""
         return self.estimate[3]
 
-    def sample(self, measured_force: float, reference) -> float:
+    def _voltage(self, estimate, reference) -> tuple[float, float]:
         p = self.params
-        self.measurement = measured_force
-        u = backstepping_control(self.estimate, reference, p)
-        rate = self.estimate[1]
+        u = backstepping_control(estimate, reference, p)
         gamma = p.nominal.gamma
-        v_in = u / gamma if rate < 0.0 else u
+        retracting = estimate[1] < 0.0
+        v_in = u / gamma if retracting else u
         if p.saturate_output:
             v_in = min(max(v_in, -p.Vmax), p.Vmax)
-        self.v_in = v_in
-        self.u_applied = v_in * gamma if rate < 0.0 else v_in
-        return v_in
+        return v_in, (v_in * gamma if retracting else v_in)
+
+    def sample(self, measured_force: float, reference) -> float:
+        self.measurement = measured_force
+        self.v_in, self.u_applied = self._voltage(self.estimate, reference)
+        return self.v_in
+
+    # Continuous-time form (ehsfmu.continuous).
+    def continuous_state(self):
+        return tuple(self.estimate)
+
+    def continuous_output(self, state, y: float, reference):
+        v_in, u_applied = self._voltage(state, reference)
+        return v_in, (u_applied,)
+
+    def continuous_rhs(self, state, y: float, reference, aux):
+        return pio_rhs(0.0, state, y, aux[0], self.params.nominal, self.gains)
+
+    def continuous_estimate(self, state):
+        return tuple(state[:3])
 
     def advance(self, step: float) -> None:
         n = max(1, math.ceil(step / self.params.max_step - 1e-9))

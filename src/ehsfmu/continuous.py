@@ -1,6 +1,6 @@
-r"""Continuous-time closed loop: plant (4)/(31), observer (8) and law (22), solved with scipy.
+r"""Continuous-time closed loop: plant (4)/(31) and any controller of the project, solved with scipy.
 
-The six states :math:`(x, \hat x)` obey
+For HOSMC the six states :math:`(x, \hat x)` obey
 
 .. math::
 
@@ -11,8 +11,11 @@ The six states :math:`(x, \hat x)` obey
 where :math:`V_{in}(t)` is law (22) evaluated on :math:`\hat x(t)` and the reference at
 :math:`t` with no sampling, :math:`u_p = \gamma V_{in}` when :math:`x_2 < 0` (the plant's
 flows, eq. (3)) and :math:`u_c = \gamma V_{in}` when :math:`\hat x_2 < 0` (the
-controller's belief). This is the limit a co-simulation approaches as its
-communication step goes to zero, and the truth the co-simulation is tested against.
+controller's belief). The baselines enter the same way through their continuous-time
+forms (``continuous_output``/``continuous_rhs`` of :class:`ehsfmu.backstepping.PIOBC`,
+:class:`ehsfmu.pi_control.PIForceController`). This is the limit a co-simulation
+approaches as its communication step goes to zero, and the truth the co-simulation is
+tested against.
 """
 from __future__ import annotations
 
@@ -22,7 +25,7 @@ from typing import Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .control import HOSMC, estimate_in_x, valve_voltage
+from .controllers import kind_of_parameters
 from .parameters import ControllerParameters, PlantParameters, ReferenceParameters
 from .plant import reduced_from_pressure, reduced_rhs
 from .reference import reference_signal
@@ -40,6 +43,7 @@ class ClosedLoopSolution:
     reference: np.ndarray
     v_in: np.ndarray
     s: np.ndarray
+    """Estimated sliding surface (HOSMC; NaN for the other controllers)."""
 
     @property
     def error(self) -> np.ndarray:
@@ -53,7 +57,7 @@ class ClosedLoopSolution:
 
 
 def simulate_closed_loop(plant: PlantParameters | None = None,
-                         controller: ControllerParameters | None = None,
+                         controller=None,
                          reference: ReferenceParameters | None = None,
                          stop_time: float = 10.0, output_step: float = 1e-3,
                          disturbance: Callable[[float], tuple[float, float]] | None = None,
@@ -63,6 +67,8 @@ def simulate_closed_loop(plant: PlantParameters | None = None,
 
     Parameters
     ----------
+    controller : ControllerParameters, PIOBCParameters or PIParameters, optional
+        The controller, chosen by the type of its parameters (default: HOSMC).
     disturbance : callable, optional
         ``d(t) -> (d1, d2)`` of eq. (31) [N/s², N/s]; none by default.
     """
@@ -70,41 +76,35 @@ def simulate_closed_loop(plant: PlantParameters | None = None,
     controller = controller or ControllerParameters()
     reference = reference or ReferenceParameters()
     actuator = plant.actuator
-    structure = HOSMC(controller)
-    observer_rhs, law, gains = structure.observer_rhs, structure.law, structure.gains
-    gamma_c = controller.nominal.gamma
+    model = kind_of_parameters(controller).model(controller)
+    output, controller_rhs = model.continuous_output, model.continuous_rhs
+    n_controller = len(model.continuous_state())
 
     def clip(v):
         if plant.saturate_valve:
             return min(max(v, -plant.Vmax), plant.Vmax)
         return v
 
-    def control(t, xhat):
-        ref = reference_signal(t, reference)
-        u, s = law(xhat, ref, controller)
-        return valve_voltage(u, xhat[1], controller), s, ref
-
     def rhs(t, state):
-        x, xhat = state[:3], state[3:]
-        v_in = control(t, xhat)[0]
+        x, internal = state[:3], state[3:]
+        ref = reference_signal(t, reference)
+        v_in, aux = output(internal, x[0], ref)
         d1, d2 = disturbance(t) if disturbance else (0.0, 0.0)
         dx = reduced_rhs(t, x, clip(v_in), actuator, d1, d2)
-        u_c = gamma_c * v_in if xhat[1] < 0.0 else v_in
-        dxhat = observer_rhs(t, xhat, x[0], u_c, controller.nominal, gains)
-        return (*dx, *dxhat)
+        return (*dx, *controller_rhs(internal, x[0], ref, aux))
 
     n = int(round(stop_time / output_step))
     time = np.arange(n + 1) * output_step
     x0 = reduced_from_pressure((plant.L0, plant.v0, plant.P1_0, plant.P2_0), actuator)
-    xhat0 = structure.estimate
-    sol = solve_ivp(rhs, (0.0, time[-1]), (*x0, *xhat0), method=method, t_eval=time,
+    sol = solve_ivp(rhs, (0.0, time[-1]), (*x0, *model.continuous_state()), method=method, t_eval=time,
                     rtol=rtol, atol=atol, max_step=output_step)
     if not sol.success:
         raise RuntimeError(f"closed-loop solve failed at t = {sol.t[-1]:.6g} s: {sol.message}")
     states = sol.y.T
-    outputs = [control(t, states[i, 3:]) for i, t in enumerate(time)]
-    xhat = np.array([estimate_in_x(row, controller) for row in states[:, 3:]])
-    return ClosedLoopSolution(time=time, x=states[:, :3], xhat=xhat,
-                              reference=np.array([o[2] for o in outputs]),
+    references = np.array([reference_signal(t, reference) for t in time])
+    outputs = [output(states[i, 3:], states[i, 0], references[i]) for i in range(len(time))]
+    surface = getattr(model, "continuous_surface", lambda aux: float("nan"))
+    xhat = np.array([model.continuous_estimate(row) for row in states[:, 3:3 + n_controller]])
+    return ClosedLoopSolution(time=time, x=states[:, :3], xhat=xhat, reference=references,
                               v_in=np.array([o[0] for o in outputs]),
-                              s=np.array([o[1] for o in outputs]))
+                              s=np.array([surface(aux) for _, aux in outputs]))

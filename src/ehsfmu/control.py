@@ -198,6 +198,27 @@ class HOSMC:
         self.u_applied = self.v_in * p.nominal.gamma if estimate[1] < 0.0 else self.v_in
         return self.v_in
 
+    # Continuous-time form (ehsfmu.continuous): the law evaluated at every instant.
+    def continuous_state(self):
+        return tuple(self.estimate)
+
+    def continuous_output(self, state, y: float, reference):
+        """``(Vin, (u_c, s))``: the voltage and what the observer needs, on ``state`` = estimate."""
+        p = self.params
+        u, s = self.law(state, reference, p)
+        v_in = valve_voltage(u, state[1], p)
+        return v_in, (v_in * p.nominal.gamma if state[1] < 0.0 else v_in, s)
+
+    def continuous_rhs(self, state, y: float, reference, aux):
+        return self.observer_rhs(0.0, state, y, aux[0], self.params.nominal, self.gains)
+
+    def continuous_estimate(self, state):
+        return estimate_in_x(state, self.params)
+
+    @staticmethod
+    def continuous_surface(aux) -> float:
+        return aux[1]
+
     def advance(self, step: float) -> None:
         """Integrate the observer over ``step`` with the held input and measurement sample."""
         n = max(1, math.ceil(step / self.params.max_step - 1e-9))

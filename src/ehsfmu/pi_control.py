@@ -60,20 +60,37 @@ class PIForceController:
         self.v_in = 0.0
         self.limited = 0
 
-    def sample(self, measured_force: float, reference) -> float:
+    def _voltage(self, integral: float, error: float) -> tuple[float, int]:
         p = self.params
-        self.error = reference[0] - measured_force
-        v_in = p.Kp * self.error + self.integral
-        self.limited = 0
+        v_in = p.Kp * error + integral
         if p.saturate_output:
             if v_in > p.Vmax:
-                v_in, self.limited = p.Vmax, 1
-            elif v_in < -p.Vmax:
-                v_in, self.limited = -p.Vmax, -1
-        self.v_in = v_in
-        return v_in
+                return p.Vmax, 1
+            if v_in < -p.Vmax:
+                return -p.Vmax, -1
+        return v_in, 0
+
+    def sample(self, measured_force: float, reference) -> float:
+        self.error = reference[0] - measured_force
+        self.v_in, self.limited = self._voltage(self.integral, self.error)
+        return self.v_in
 
     def advance(self, step: float) -> None:
-        error = self.error
-        if self.limited * error <= 0.0:
-            self.integral += self.params.Ki * error * step
+        if self.limited * self.error <= 0.0:
+            self.integral += self.params.Ki * self.error * step
+
+    # Continuous-time form (ehsfmu.continuous): the state is the integrator alone.
+    def continuous_state(self):
+        return (self.integral,)
+
+    def continuous_output(self, state, y: float, reference):
+        error = reference[0] - y
+        v_in, limited = self._voltage(state[0], error)
+        return v_in, (error, limited)
+
+    def continuous_rhs(self, state, y: float, reference, aux):
+        error, limited = aux
+        return (self.params.Ki * error if limited * error <= 0.0 else 0.0,)
+
+    def continuous_estimate(self, state):
+        return (float("nan"),) * 3
