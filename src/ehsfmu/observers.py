@@ -142,7 +142,7 @@ def uncertain_observer_rhs(t: float, qhat, y: float, u: float, p: ActuatorParame
 
 
 def pio_gains(proportional, integral, time_unit: float, p: ActuatorParameters):
-    """SI gains :math:`(\ell, \iota)` of the PIO from the scaled gains :math:`L_1, L_2`.
+    r"""SI gains :math:`(\ell, \iota)` of the PIO from the scaled gains :math:`L_1, L_2`.
 
     Parameters
     ----------

@@ -1,0 +1,251 @@
+"""Tier 1: the baseline controllers (PIOBC reconstruction, industrial PI) as pure models."""
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+from scipy.integrate import solve_ivp
+
+from ehsfmu.backstepping import PIOBC, backstepping_control, error_matrix
+from ehsfmu.continuous import simulate_closed_loop
+from ehsfmu.integrators import rk4_advance
+from ehsfmu.controllers import CONTROLLERS, controller_kind, kind_of_parameters
+from ehsfmu.metrics import tracking_metrics
+from ehsfmu.observers import pio_gains, pio_rhs
+from ehsfmu.parameters import ActuatorParameters, ControllerParameters, PIOBCParameters, PIParameters, PlantParameters
+from ehsfmu.pi_control import PIForceController, pi_tuning
+from ehsfmu.plant import Plant, coupling_gains, reduced_rhs
+from ehsfmu.reference import sine_reference
+
+P = ActuatorParameters()
+PAPER_L1, PAPER_L2 = (0.181, 0.016, 0.104), (0.0, 0.0, 1e4)
+
+
+def _pio_error_matrix(gains, force=1200.0):
+    """Linearised error dynamics of the PIO, state (x - xhat, integral of y - yhat)."""
+    (l1, l2, l3), (i1, i2, i3) = gains
+    g1_, _ = coupling_gains(force, P)
+    ks_m, c_m = P.ks / P.m, P.c / P.m
+    return np.array([[-l1, 1.0, 0.0, -i1],
+                     [-ks_m - l2, -c_m, ks_m, -i2],
+                     [-l3, -g1_, 0.0, -i3],
+                     [1.0, 0.0, 0.0, 0.0]])
+
+
+def test_paper_gains_are_the_defaults():
+    p = PIOBCParameters()
+    assert (p.L1_1, p.L1_2, p.L1_3) == PAPER_L1
+    assert (p.L2_1, p.L2_2, p.L2_3) == PAPER_L2
+    assert (p.k1, p.k2, p.k3) == (1.5, 1.0, 1.0)
+
+
+def test_pio_gains_in_si_units_follow_the_scaling():
+    (l, i) = pio_gains(PAPER_L1, PAPER_L2, 1e-3, P)
+    assert l == pytest.approx((181.0, 1.6e4, 0.104 * P.A1 / 1e-3))
+    assert i == pytest.approx((0.0, 0.0, 1e4 * P.A1 / 1e-6))
+
+
+def test_pio_with_the_default_scaling_is_stable_and_damps_the_slow_modes():
+    poles = np.linalg.eigvals(_pio_error_matrix(pio_gains(PAPER_L1, PAPER_L2, 1e-3, P)))
+    slow = poles[np.abs(poles) < 1000.0]
+    assert poles.real.max() < -40.0
+    assert len(slow) == 2 and np.all(-slow.real / np.abs(slow) > 0.3)
+
+
+def test_the_default_scaling_has_the_fastest_slowest_pole_among_natural_readings():
+    omega_h = math.sqrt(P.ks / P.m * (1.0 + coupling_gains(1200.0, P)[0]))
+    time_units = (1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1.0 / omega_h, math.sqrt(P.m / P.ks))
+    third_state = (1.0, P.A1, P.A1 * 1e5, P.A1 * 1e6)    # force, load pressure in Pa, bar, MPa
+
+    def slowest(unit, n3):
+        proportional = (PAPER_L1[0], PAPER_L1[1], PAPER_L1[2] * n3 / P.A1)
+        integral = (0.0, 0.0, PAPER_L2[2] * n3 / P.A1)
+        return np.linalg.eigvals(_pio_error_matrix(pio_gains(proportional, integral, unit, P))).real.max()
+
+    default = slowest(1e-3, P.A1)
+    assert all(default <= slowest(u, n) + 1e-9 for u, n in itertools.product(time_units, third_state))
+
+
+def test_pio_read_in_plain_si_units_barely_corrects():
+    poles = np.linalg.eigvals(_pio_error_matrix(pio_gains(PAPER_L1, (0, 0, 1e4 / P.A1), 1.0, P)))
+    assert -0.2 < poles.real.max() < 0.0
+
+
+def test_pio_rhs_is_the_model_plus_the_injections():
+    state, y, u = (1000.0, 50.0, 1010.0, 0.3), 1001.0, 0.2
+    gains = pio_gains(PAPER_L1, PAPER_L2, 1e-3, P)
+    derivative = pio_rhs(0.0, state, y, u, P, gains)
+    model = reduced_rhs(0.0, state[:3], u, P)
+    (l, i) = gains
+    for k in range(3):
+        assert derivative[k] == pytest.approx(model[k] + l[k] * (y - state[0]) + i[k] * state[3], rel=1e-12)
+    assert derivative[3] == y - state[0]
+
+
+def test_error_matrix_has_the_stated_poles_and_a_negative_definite_symmetric_part():
+    m = np.array(error_matrix(PIOBCParameters()))
+    assert sorted(np.linalg.eigvals(m).real) == pytest.approx([-1.258, -1.121, -1.121], abs=1e-3)
+    assert np.linalg.eigvalsh(0.5 * (m + m.T)).max() < 0.0
+
+
+@pytest.mark.parametrize("unit", [1.0, 0.06, 0.01])
+def test_backstepping_on_the_true_state_gives_the_designed_error_dynamics(unit):
+    p = PIOBCParameters(control_time_unit=unit)
+    def closed_loop(t, x):
+        reference = sine_reference(t, 1200.0, 200.0, 2.0)
+        u = backstepping_control(x, reference, p)
+        v_in = u / P.gamma if x[1] < 0.0 else u
+        return reduced_rhs(t, x, v_in, P)
+
+    stop = 2.0 * unit
+    sol = solve_ivp(closed_loop, (0.0, stop), (0.0, 0.0, 0.0), method="DOP853", rtol=1e-10, atol=1e-8,
+                    dense_output=True)
+    assert sol.success
+
+    def scaled_error(t, x):
+        r = sine_reference(t, 1200.0, 200.0, 2.0)
+        ks_m, c_m = P.ks / P.m, P.c / P.m
+        z = (x[0], x[1], ks_m * (x[2] - x[0]) - c_m * x[1])
+        k1, k2 = p.k1 / unit, p.k2 / unit
+        e1 = z[0] - r[0]
+        e2 = z[1] - (r[1] - k1 * e1)
+        dalpha1 = r[2] - k1 * (z[1] - r[1])
+        e3 = z[2] - (dalpha1 - e1 / unit ** 2 - k2 * e2)
+        return np.array([e1, unit * e2, unit ** 2 * e3])
+
+    predicted = scipy.linalg.expm(np.array(error_matrix(p)) * stop / unit) @ scaled_error(0.0, (0.0, 0.0, 0.0))
+    assert scaled_error(stop, sol.sol(stop)) == pytest.approx(predicted, rel=1e-5, abs=1e-6)
+
+
+def test_piobc_sampled_controller_holds_the_clipped_voltage_for_its_observer():
+    controller = PIOBC(PIOBCParameters(saturate_output=True, Vmax=2.0, control_time_unit=1e-3))
+    v_in = controller.sample(0.0, (1200.0, 400.0, 0.0, -1600.0))
+    assert abs(v_in) == 2.0
+    assert controller.u_applied == (v_in * P.gamma if controller.estimate[1] < 0.0 else v_in)
+    controller.advance(1e-4)
+    expected = rk4_advance(pio_rhs, (0.0, 0.0, 0.0, 0.0), 1e-4, 1, (0.0, controller.u_applied, P, controller.gains))
+    assert controller.estimate == expected
+
+
+def test_pi_tuning_gives_the_stated_gain_margin_and_the_defaults():
+    kp, ki = pi_tuning(P)
+    g1_, g2_ = coupling_gains(1200.0, P)
+    ks_m, c_m = P.ks / P.m, P.c / P.m
+    omega_h = math.sqrt(ks_m * (1.0 + g1_))
+    plant = lambda s: ks_m * g2_ / (s * (s * s + c_m * s + omega_h ** 2))  # noqa: E731
+    loop_retracting = abs(kp * P.gamma * plant(1j * omega_h))
+    assert loop_retracting == pytest.approx(0.5, rel=1e-9)
+    assert np.angle(plant(1j * omega_h), deg=True) == pytest.approx(-180.0, abs=1e-6) or \
+        np.angle(plant(1j * omega_h), deg=True) == pytest.approx(180.0, abs=1e-6)
+    defaults = PIParameters()
+    assert (defaults.Kp, defaults.Ki) == (round(kp, 3), round(ki, 3))
+
+
+def test_pi_integrates_and_stops_winding_up_at_the_limit():
+    controller = PIForceController(PIParameters(Kp=0.1, Ki=2.0, saturate_output=True, Vmax=10.0))
+    assert controller.sample(1000.0, (1050.0, 0, 0, 0)) == pytest.approx(5.0)
+    controller.advance(0.01)
+    assert controller.integral == pytest.approx(1.0)
+    assert controller.sample(0.0, (1200.0, 0, 0, 0)) == 10.0
+    controller.advance(1.0)
+    assert controller.integral == pytest.approx(1.0)          # frozen: the error pushes into the limit
+    assert controller.sample(1300.0, (1200.0, 0, 0, 0)) == pytest.approx(-9.0)
+    controller.advance(0.5)
+    assert controller.integral == pytest.approx(1.0 - 100.0)  # integrates out of the limit again
+
+
+def test_pi_without_limit_is_linear():
+    controller = PIForceController(PIParameters(Kp=0.2, Ki=1.0, saturate_output=False))
+    assert controller.sample(0.0, (1200.0, 0, 0, 0)) == pytest.approx(240.0)
+
+
+def test_registry_maps_fmus_and_parameters_to_kinds():
+    assert controller_kind("resources/PIOBCController.fmu").name == "PIOBC"
+    assert kind_of_parameters(PIParameters()).model is PIForceController
+    assert kind_of_parameters(ControllerParameters()) is CONTROLLERS["HOSMC"]
+    with pytest.raises(ValueError, match="not a controller FMU"):
+        controller_kind("resources/EHSPlant.fmu")
+
+
+def test_invalid_baseline_parameters_name_the_field():
+    with pytest.raises(ValueError, match=r"^control_time_unit = 0.0 is invalid: allowed range > 0"):
+        PIOBCParameters(control_time_unit=0.0)
+    with pytest.raises(ValueError, match=r"^Kp = -1.0 is invalid: allowed range >= 0"):
+        PIParameters(Kp=-1.0)
+    with pytest.raises(ValueError, match=r"^k2 = nan is invalid"):
+        PIOBCParameters(k2=math.nan)
+
+
+# --- continuous time: the designs without sampling ----------------------------------------------
+
+@pytest.fixture(scope="module")
+def continuous_runs():
+    runs = {}
+    for name, controller in (("HOSMC", ControllerParameters()), ("PIOBC", PIOBCParameters()),
+                             ("PIOBC SI", PIOBCParameters(control_time_unit=1.0))):
+        sol = simulate_closed_loop(controller=controller, stop_time=6.0, output_step=1e-3)
+        runs[name] = (sol, tracking_metrics(sol.time, sol.reference[:, 0], sol.x[:, 0], sol.v_in))
+    return runs
+
+
+def test_continuous_piobc_tracks_exactly_after_its_transient(continuous_runs):
+    sol, metrics = continuous_runs["PIOBC"]
+    assert metrics.max_error < 1e-4
+    assert np.abs(sol.estimation_error)[sol.time >= 0.2].max() < 1e-6
+
+
+def test_continuous_piobc_read_in_si_units_converges_slowly(continuous_runs):
+    _, si = continuous_runs["PIOBC SI"]
+    _, hosmc = continuous_runs["HOSMC"]
+    assert 2.5 < si.time_into_1pct < 4.5 and si.peak_vin < 5.0
+    assert hosmc.time_into_1pct < si.time_into_1pct
+
+
+def test_continuous_piobc_at_the_default_time_unit_converges_sooner_than_hosmc_with_more_voltage(continuous_runs):
+    _, piobc = continuous_runs["PIOBC"]
+    _, hosmc = continuous_runs["HOSMC"]
+    assert piobc.time_into_1pct < hosmc.time_into_1pct
+    assert piobc.peak_vin > 2.0 * hosmc.peak_vin
+
+
+def test_continuous_pi_and_the_sampled_pi_agree_as_the_step_shrinks():
+    params = PIParameters()
+    sol = simulate_closed_loop(controller=params, stop_time=1.0, output_step=1e-4)
+
+    errors = []
+    for step in (4e-4, 2e-4, 1e-4):
+        plant, controller = Plant(PlantParameters()), PIForceController(params)
+        n = int(round(1.0 / step))
+        force = 0.0
+        v_in = controller.sample(force, sine_reference(0.0, 1200.0, 200.0, 2.0))
+        for k in range(n):
+            plant.advance(step, v_in)
+            controller.advance(step)
+            force = plant.outputs()["F"]
+            v_in = controller.sample(force, sine_reference((k + 1) * step, 1200.0, 200.0, 2.0))
+        errors.append(abs(force - sol.x[-1, 0]))
+    assert errors[2] < errors[1] < errors[0]
+    assert errors[2] < 0.6 * errors[1]
+
+
+@pytest.mark.parametrize("kind", ["PIOBC", "PI"])
+def test_sampled_models_reset_to_bit_identical_runs(kind):
+    model = CONTROLLERS[kind].model(CONTROLLERS[kind].parameters())
+
+    def run():
+        plant, outputs = Plant(PlantParameters()), []
+        for k in range(2000):
+            v_in = model.sample(plant.outputs()["F"], sine_reference(k * 1e-4, 1200.0, 200.0, 2.0))
+            outputs.append(v_in)
+            plant.advance(1e-4, v_in)
+            model.advance(1e-4)
+        return outputs
+
+    first = run()
+    model.reset()
+    assert run() == first
+    assert all(math.isfinite(v) for v in first)
+
