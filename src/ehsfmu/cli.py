@@ -1,4 +1,4 @@
-"""Command line: ``ehsfmu build | simulate | figures | convergence``.
+"""Command line: ``ehsfmu build | simulate | compare | figures | convergence``.
 
 Every user error (bad argument, unknown parameter, invalid value, missing or broken
 package, an FMU failing during the run) ends the program with exit status 2 (usage)
@@ -56,6 +56,17 @@ def _build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
     simulate.add_argument("--output", type=Path, help="CSV file for every connector")
     simulate.add_argument("--plot", type=Path, help="PNG file with force, error and voltage")
+
+    compare = commands.add_parser("compare", help="co-simulate several SSP packages on one scenario, "
+                                                  "print their metrics side by side")
+    compare.add_argument("ssps", type=Path, nargs="+", metavar="SSP", help="the .ssp packages")
+    compare.add_argument("--scenario", help="parameter set (.ssv) applied to every package")
+    compare.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
+                         metavar="COMPONENT.PARAM=VALUE", help="override a parameter in every package (repeatable)")
+    compare.add_argument("--step", type=_positive, help="communication step [s] (default: each SSD's)")
+    compare.add_argument("--stop", type=_positive, help="stop time [s] (default: each SSD's)")
+    compare.add_argument("--window", type=_positive, default=2.0, help="start of the steady window [s] (default 2)")
+    compare.add_argument("--output", type=Path, help="write the table too (.csv, else markdown)")
 
     figures = commands.add_parser("figures", help="write the paper's figures and the metrics table")
     figures.add_argument("--ssp", type=Path, default=DEFAULT_SSP, help=f"package (default: {DEFAULT_SSP})")
@@ -155,6 +166,26 @@ def _simulate(args) -> int:
     return 0
 
 
+def _compare(args) -> int:
+    from .comparison import compare_systems, comparison_markdown, write_comparison
+    from .ssp import SspError
+
+    missing = [str(p) for p in args.ssps if not p.is_file()]
+    if missing:
+        raise SspError(f"no such SSP file: {', '.join(missing)}")
+    if args.stop is not None and args.stop <= args.window:
+        raise ValueError(f"--stop {args.stop:g} must be after the window start {args.window:g} s")
+    rows = compare_systems(args.ssps, args.scenario, step=args.step, stop=args.stop,
+                           overrides=dict(args.assignments), window=args.window,
+                           log=lambda m: print(m, file=sys.stderr))
+    print(f"scenario {args.scenario or 'default'}" + (f", h = {args.step:g} s" if args.step else ""))
+    print(comparison_markdown(rows, args.window), end="")
+    if args.output is not None:
+        write_comparison(rows, args.output, args.window)
+        print(args.output)
+    return 0 if all(row.metrics is not None for row in rows) else 1
+
+
 def _figures(args) -> int:
     from .figures import write_figures
     from .ssp import SspError
@@ -184,7 +215,7 @@ def main(argv=None) -> int:
 
     args = _build_parser().parse_args(argv)
     try:
-        return {"build": _build, "simulate": _simulate, "figures": _figures,
+        return {"build": _build, "simulate": _simulate, "compare": _compare, "figures": _figures,
                 "convergence": _convergence}[args.command](args)
     except (SspError, ParameterError, CoSimulationError, FileNotFoundError, ValueError) as error:
         message = " ".join(str(error).split())

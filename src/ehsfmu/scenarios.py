@@ -12,7 +12,8 @@ from dataclasses import fields, is_dataclass
 
 from typing import NamedTuple
 
-from .parameters import ControllerParameters, DisturbanceParameters, PlantParameters, ReferenceParameters
+from .controllers import controller_kind
+from .parameters import DisturbanceParameters, PlantParameters, ReferenceParameters
 from .ssp import read_ssp
 
 __all__ = ["Scenario", "scenario_parameters", "dataclass_with"]
@@ -22,7 +23,8 @@ class Scenario(NamedTuple):
     """The parameter dataclasses of one scenario."""
 
     plant: PlantParameters
-    controller: ControllerParameters
+    controller: object
+    """ControllerParameters, PIOBCParameters or PIParameters."""
     reference: ReferenceParameters
     disturbance: DisturbanceParameters
 
@@ -43,11 +45,15 @@ def dataclass_with(cls, values: dict):
 
 
 def scenario_parameters(ssp, scenario: str | None = None, overrides: dict | None = None) -> Scenario:
-    """The parameter dataclasses of components plant, controller, reference and disturbance."""
+    """The parameter dataclasses of components plant, controller, reference and disturbance.
+
+    The controller's dataclass is that of the kind of controller FMU the SSP uses.
+    """
     system = read_ssp(ssp, scenario)
     overrides = overrides or {}
     result = []
-    for name, cls in (("plant", PlantParameters), ("controller", ControllerParameters),
+    controller = controller_kind(system.component("controller").source).parameters
+    for name, cls in (("plant", PlantParameters), ("controller", controller),
                       ("reference", ReferenceParameters), ("disturbance", DisturbanceParameters)):
         values = {k: v for k, (_, v) in system.component(name).parameters.items()}
         values.update({k.split(".", 1)[1]: v for k, v in overrides.items() if k.startswith(name + ".")})

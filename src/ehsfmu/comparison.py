@@ -1,0 +1,91 @@
+"""Several systems on one scenario, side by side: the metrics of :mod:`ehsfmu.metrics` per system.
+
+Each SSP package is co-simulated through the same master with the same scenario,
+step, stop time and overrides; a system that cannot run (a parameter it does not
+have, an FMU failing) gets a row with its error instead of ending the comparison.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import NamedTuple
+
+from .controllers import controller_kind
+from .master import CoSimulation, CoSimulationError, ParameterError
+from .metrics import TrackingMetrics, tracking_metrics
+from .ssp import SspError, read_ssp
+
+__all__ = ["ComparisonRow", "compare_systems", "comparison_markdown", "write_comparison"]
+
+COLUMNS = ("max_error", "rms_error", "time_into_1pct", "peak_vin", "total_variation_vin")
+
+
+class ComparisonRow(NamedTuple):
+    """One system: its package, controller, and the metrics or the error that stopped it."""
+
+    ssp: str
+    controller: str
+    metrics: TrackingMetrics | None
+    error: str | None
+
+
+def _controller_name(ssp) -> str:
+    try:
+        return controller_kind(read_ssp(ssp).component("controller").source).name
+    except (SspError, ValueError):
+        return "?"
+
+
+def compare_systems(ssps, scenario: str | None = None, step: float | None = None, stop: float | None = None,
+                    overrides: dict | None = None, window: float = 2.0, log=None) -> list[ComparisonRow]:
+    """Co-simulate every package of ``ssps`` and compute its metrics."""
+    rows = []
+    for ssp in ssps:
+        name = Path(ssp).name
+        if log:
+            log(f"co-simulating {name} ...")
+        controller = _controller_name(ssp)
+        try:
+            with CoSimulation(ssp, scenario, dict(overrides or {})) as cosim:
+                result = cosim.run(step=step, stop=stop)
+        except (CoSimulationError, ParameterError, SspError, ValueError) as error:
+            rows.append(ComparisonRow(name, controller, None, " ".join(str(error).split())))
+            continue
+        metrics = tracking_metrics(result["time"], result["reference.F_ref"], result["plant.F"],
+                                   result["controller.Vin"], window=window)
+        rows.append(ComparisonRow(name, controller, metrics, None))
+    return rows
+
+
+def _cell(value: float) -> str:
+    return "never" if math.isnan(value) else f"{value:.4g}"
+
+
+def comparison_markdown(rows: list[ComparisonRow], window: float = 2.0) -> str:
+    """The rows as a markdown table; failed systems show their error."""
+    lines = [f"| system | controller | max \\|e\\| after {window:g} s [N] | RMS e after {window:g} s [N] "
+             f"| time into ±1 % [s] | peak \\|Vin\\| [V] | TV of Vin after {window:g} s [V] |",
+             "|---|---|---:|---:|---:|---:|---:|"]
+    for row in rows:
+        if row.metrics is None:
+            lines.append(f"| {row.ssp} | {row.controller} | failed: {row.error} | | | | |")
+            continue
+        cells = " | ".join(_cell(getattr(row.metrics, c)) for c in COLUMNS)
+        lines.append(f"| {row.ssp} | {row.controller} | {cells} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_comparison(rows: list[ComparisonRow], path: Path, window: float = 2.0) -> None:
+    """Write the table as CSV (``.csv``) or markdown (any other suffix)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix.lower() != ".csv":
+        path.write_text(comparison_markdown(rows, window))
+        return
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["system", "controller", *COLUMNS, "error"])
+        for row in rows:
+            values = [getattr(row.metrics, c) for c in COLUMNS] if row.metrics else [""] * len(COLUMNS)
+            writer.writerow([row.ssp, row.controller, *values, row.error or ""])
