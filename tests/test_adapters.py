@@ -9,12 +9,16 @@ from conftest import load_adapter
 
 from ehsfmu.build import SI_UNITS, complete_model_description
 from ehsfmu.control import HOSMC
-from ehsfmu.parameters import (ActuatorParameters, ControllerParameters, DisturbanceParameters, PlantParameters,
-                               ReferenceParameters)
+from ehsfmu.backstepping import PIOBC
+from ehsfmu.fmu_adapter import CONTROLLER_INPUTS
+from ehsfmu.parameters import (ActuatorParameters, ControllerParameters, DisturbanceParameters, PIOBCParameters,
+                               PIParameters, PlantParameters, ReferenceParameters)
+from ehsfmu.pi_control import PIForceController
 from ehsfmu.plant import Plant
 from ehsfmu.reference import reference_signal
 
 ADAPTERS = {"EHSPlant": PlantParameters, "HOSMCController": ControllerParameters,
+            "PIOBCController": PIOBCParameters, "PIController": PIParameters,
             "DisturbanceSource": DisturbanceParameters,
             "ForceReference": ReferenceParameters}
 
@@ -108,6 +112,43 @@ def test_controller_adapter_matches_the_pure_controller():
     assert _get(slave, "Vin", "xhat1", "xhat2", "xhat3", "s") == [model.v_in, *model.state_estimate(), model.s]
 
 
+@pytest.mark.parametrize("name,model_class,params,diagnostics", [
+    ("PIOBCController", PIOBC, PIOBCParameters(control_time_unit=0.02, k2=2.0),
+     lambda m: [*m.state_estimate(), m.integral]),
+    ("PIController", PIForceController, PIParameters(Kp=0.05, Vmax=4.0), lambda m: [m.error, m.integral]),
+])
+def test_baseline_adapters_match_their_pure_models(name, model_class, params, diagnostics):
+    slave = load_adapter(name)(instance_name="controller")
+    changed = {f: getattr(params, f) for f in ("control_time_unit", "k2", "Kp", "Vmax") if hasattr(params, f)}
+    _set(slave, **changed)
+    reference = (1200.0, 400.0, 0.0, -1600.0)
+    _set(slave, **dict(zip(("F_ref", "dF_ref", "d2F_ref", "d3F_ref"), reference)))
+    slave.exit_initialization_mode()
+    model = model_class(params)
+    model.sample(0.0, reference)
+    assert _get(slave, "Vin")[0] == model.v_in
+    for k in range(20):
+        measured = 10.0 * k
+        _set(slave, F_meas=measured)
+        assert slave.do_step(k * 1e-4, 1e-4)
+        model.advance(1e-4)
+        model.sample(measured, reference)
+    outputs = [n for n in (v.name for v in slave.vars.values() if v.causality.name == "output") if n != "Vin"]
+    assert _get(slave, "Vin", *outputs) == [model.v_in, *diagnostics(model)]
+
+
+@pytest.mark.parametrize("name", ["HOSMCController", "PIOBCController", "PIController"])
+def test_every_controller_has_the_swappable_interface(name):
+    slave = load_adapter(name)(instance_name="controller")
+    by_causality = {}
+    for variable in slave.vars.values():
+        by_causality.setdefault(variable.causality.name, []).append(variable.name)
+    assert by_causality["input"] == [n for n, _, _ in CONTROLLER_INPUTS]
+    assert by_causality["output"][0] == "Vin"
+    assert {"saturate_output", "Vmax"} <= set(by_causality["parameter"])
+    assert {slave.variables.units[n] for n in by_causality["input"]} == {"N", "N/s", "N/s2", "N/s3"}
+
+
 def test_reference_adapter_outputs_the_signal_at_the_end_of_each_step():
     slave = load_adapter("ForceReference")(instance_name="reference")
     _set(slave, offset=1000.0, amplitude=300.0, omega=5.0)
@@ -124,6 +165,9 @@ def test_reference_adapter_outputs_the_signal_at_the_end_of_each_step():
     ("EHSPlant", "c", -5.0, "c = -5.0 is invalid: allowed range >= 0"),
     ("HOSMCController", "eps", 0.0, "eps = 0.0 is invalid: allowed range > 0"),
     ("HOSMCController", "switching", 9, "switching = 9 is invalid"),
+    ("PIOBCController", "observer_time_unit", -1.0, "observer_time_unit = -1.0 is invalid: allowed range > 0"),
+    ("PIOBCController", "k1", float("inf"), "k1 = inf is invalid"),
+    ("PIController", "Ki", -0.5, "Ki = -0.5 is invalid: allowed range >= 0"),
     ("ForceReference", "omega", float("nan"), "omega = nan is invalid"),
 ])
 def test_invalid_parameters_fail_initialization_with_a_logged_message(name, variable, value, message):

@@ -1,10 +1,13 @@
-"""Figures 2-6 of the paper (HO/HOSMC side) and the switching-law comparison.
+"""Figures 2-9 of the paper, with its baselines, and the switching-law comparison.
 
-Every figure shows the co-simulation of the SSP package (communication step h in the
+Every figure shows the co-simulation of the SSP packages (communication step h in the
 title) beside the continuous-time solve of the same equations and parameters
-(:mod:`ehsfmu.continuous`), so the cost of sampling is visible:
+(:mod:`ehsfmu.continuous`), so the cost of sampling is visible. Figs. 2-6 compare
+HOSMC with the reconstructed PIOBC and the industrial PI, each co-simulated from its
+own package (the HOSMC package's siblings ``<stem>_PIOBC.ssp`` and ``<stem>_PI.ssp``):
 
-- Fig. 2: observer error of the force, :math:`|F - \\hat F|` (log scale), r = 1200 + 200 sin 2t;
+- Fig. 2: observer error of the force, :math:`|F - \\hat F|` (log scale), HO against PIO,
+  r = 1200 + 200 sin 2t;
 - Fig. 3 and Fig. 6: responses to r = 1200 + 200 sin 2t and r = 1000 + 300 sin 5t;
 - Fig. 4: tracking error :math:`e = r - F` for Fig. 3's reference;
 - Fig. 5: valve voltage :math:`V_{in}` for Fig. 3's reference;
@@ -28,7 +31,8 @@ from .master import simulate_ssp
 from .metrics import markdown_table, tracking_metrics
 from .scenarios import scenario_parameters
 
-__all__ = ["write_figures", "SIGN_SWITCHING", "EPS_SWEEP", "GAMMA_SWEEP", "COMPENSATED"]
+__all__ = ["write_figures", "baseline_packages", "BASELINES", "SIGN_SWITCHING", "EPS_SWEEP", "GAMMA_SWEEP",
+           "COMPENSATED"]
 
 #: The values of eps of Fig. 7 and of Gamma of Figs. 8-9 (the paper does not give them).
 EPS_SWEEP = (0.05, 0.02, 0.01, 0.005)
@@ -37,6 +41,9 @@ GAMMA_SWEEP = (10.0, 100.0, 1000.0)
 COMPENSATED = {"controller.sampling_compensation": True}
 #: The plant at rest on a preloaded spring (F = 603 N, Fh = F): the observer, starting at 0, peaks.
 PRELOAD = {"plant.L0": 0.005, "plant.P1_0": 1.206e5 * 0.005 / 2.463e-3}
+
+#: The baseline controllers of Figs. 2-6 (the package of each is ``<HOSMC stem>_<name>.ssp``).
+BASELINES = ("PIOBC", "PI")
 
 #: Settings of the sign switching law compared in the switching figure.
 SIGN_SWITCHING = {"controller.switching": 1, "controller.switching_gain": 5e6}
@@ -52,9 +59,14 @@ def _pyplot():
 
 def _cosim(ssp, scenario, step, stop, parameters=None):
     result = simulate_ssp(ssp, scenario=scenario, parameters=parameters, step=step, stop=stop)
+    names = result.dtype.names
+
+    def column(name):
+        return result[name] if name in names else np.full(len(result), np.nan)
+
     return {"time": result["time"], "r": result["reference.F_ref"], "F": result["plant.F"],
-            "Fhat": result["controller.xhat1"], "Vin": result["controller.Vin"],
-            "dF": result["plant.dF"], "dFhat": result["controller.xhat2"], "s": result["controller.s"]}
+            "Fhat": column("controller.xhat1"), "Vin": result["controller.Vin"],
+            "dF": result["plant.dF"], "dFhat": column("controller.xhat2"), "s": column("controller.s")}
 
 
 def _continuous(ssp, scenario, stop, step, parameters=None):
@@ -69,17 +81,34 @@ def _metrics(run):
     return tracking_metrics(run["time"], run["r"], run["F"], run["Vin"])
 
 
+def baseline_packages(ssp) -> dict[str, Path]:
+    """The baseline packages beside the HOSMC package ``ssp``, by controller name."""
+    ssp = Path(ssp)
+    packages = {name: ssp.with_name(f"{ssp.stem}_{name}.ssp") for name in BASELINES}
+    missing = [str(p) for p in packages.values() if not p.is_file()]
+    if missing:
+        raise FileNotFoundError(f"baseline package(s) {', '.join(missing)} not found (build them with: "
+                                "python build_fmu.py)")
+    return packages
+
+
 def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print) -> list[Path]:
     """Run the paper's scenarios and write every figure and ``metrics.md`` into ``outdir``."""
     plt = _pyplot()
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
+    baselines = baseline_packages(ssp)
     runs = {}
     for scenario in ("fig3", "fig6"):
         log(f"co-simulating {scenario} (h = {step:g} s, {stop:g} s) ...")
         runs[f"{scenario} co-simulation"] = _cosim(ssp, scenario, step, stop)
         log(f"solving {scenario} in continuous time ...")
         runs[f"{scenario} continuous"] = _continuous(ssp, scenario, stop, min(step, 1e-3))
+        for name, package in baselines.items():
+            log(f"co-simulating {scenario} with {name} ...")
+            runs[f"{scenario} co-simulation, {name}"] = _cosim(package, scenario, step, stop)
+            log(f"solving {scenario} with {name} in continuous time ...")
+            runs[f"{scenario} continuous, {name}"] = _continuous(package, scenario, stop, min(step, 1e-3))
     log("co-simulating fig3 with sign switching ...")
     runs["fig3 co-simulation, sign switching"] = _cosim(ssp, "fig3", step, stop, SIGN_SWITCHING)
     cosim3, cont3 = runs["fig3 co-simulation"], runs["fig3 continuous"]
@@ -93,47 +122,69 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
         plt.close(fig)
         written.append(path)
 
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for run, label in ((cosim3, label_h), (cont3, "continuous")):
-        ax.semilogy(run["time"], np.maximum(np.abs(run["F"] - run["Fhat"]), 1e-16), label=label)
-    ax.set(xlabel="t [s]", ylabel="|F - F̂| [N]",
-           title="Fig. 2: HO estimation error of F, r = 1200 + 200 sin 2t")
-    ax.legend()
+    def controllers(scenario, kind):
+        """(label, run, colour) of every controller for ``kind`` = co-simulation or continuous."""
+        yield "HOSMC", runs[f"{scenario} {kind}"], "C0"
+        for index, name in enumerate(baselines, start=1):
+            yield name, runs[f"{scenario} {kind}, {name}"], f"C{index}"
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
+    for ax, kind, title in ((axes[0], "co-simulation", label_h), (axes[1], "continuous", "continuous")):
+        for label, run, colour in controllers("fig3", kind):
+            if np.all(np.isnan(run["Fhat"])):
+                continue
+            observer = {"HOSMC": "HO", "PIOBC": "PIO"}[label]
+            ax.semilogy(run["time"], np.maximum(np.abs(run["F"] - run["Fhat"]), 1e-13), color=colour,
+                        label=f"{observer} ({label})")
+        ax.set(xlabel="t [s]", title=title)
+        ax.legend()
+    axes[0].set_ylabel("|F - F̂| [N]")
+    fig.suptitle("Fig. 2: estimation error of F, HO vs PIO, r = 1200 + 200 sin 2t")
     save(fig, "fig2_estimation_error.png")
 
     for scenario, name, title in (("fig3", "fig3_response.png", "r = 1200 + 200 sin 2t"),
                                   ("fig6", "fig6_response.png", "r = 1000 + 300 sin 5t")):
-        cosim, cont = runs[f"{scenario} co-simulation"], runs[f"{scenario} continuous"]
-        fig, (top, zoom) = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [2, 1]})
-        for ax in (top, zoom):
-            ax.plot(cosim["time"], cosim["r"], "k--", lw=1, label="reference r")
-            ax.plot(cosim["time"], cosim["F"], label=f"F, {label_h}")
-            ax.plot(cont["time"], cont["F"], ":", label="F, continuous")
-            ax.set(xlabel="t [s]", ylabel="F [N]")
-        zoom.set_xlim(0, 0.3)
-        zoom.set_title("first 0.3 s")
-        top.set_title(f"Fig. {scenario[-1]}: HOSMC response, {title}")
-        top.legend(loc="lower right")
+        fig, axes = plt.subplots(2, 2, figsize=(12, 7), gridspec_kw={"width_ratios": [2, 1]})
+        for row, kind, label_kind in ((0, "co-simulation", label_h), (1, "continuous", "continuous")):
+            for ax in axes[row]:
+                ax.plot(runs[f"{scenario} {kind}"]["time"], runs[f"{scenario} {kind}"]["r"], "k--", lw=1,
+                        label="reference r")
+                for label, run, colour in controllers(scenario, kind):
+                    ax.plot(run["time"], run["F"], color=colour, lw=1, label=label)
+                ax.set(ylabel="F [N]")
+            axes[row][1].set_xlim(0, 1.0)
+            axes[row][1].set_title("first second")
+            axes[row][0].set_title(f"Fig. {scenario[-1]}: responses, {title}, {label_kind}")
+        axes[0][0].legend(loc="lower right", fontsize=8)
+        for ax in axes[1]:
+            ax.set_xlabel("t [s]")
         save(fig, name)
 
-    fig, (full, steady, exact) = plt.subplots(3, 1, figsize=(8, 8))
-    for run, label in ((cosim3, label_h), (cont3, "continuous")):
-        full.plot(run["time"], run["r"] - run["F"], label=label)
-    for ax, run, label in ((steady, cosim3, label_h), (exact, cont3, "continuous")):
+    fig, axes = plt.subplots(3, 1, figsize=(9, 9))
+    for label, run, colour in controllers("fig3", "co-simulation"):
+        axes[0].plot(run["time"], run["r"] - run["F"], color=colour, lw=1, label=label)
         mask = run["time"] >= 2.0
-        ax.plot(run["time"][mask], (run["r"] - run["F"])[mask], color="C0" if run is cosim3 else "C1")
-        ax.set(ylabel="e [N]", title=f"after 2 s, {label}")
-    full.set(ylabel="e = r - F [N]", title="Fig. 4: tracking error, r = 1200 + 200 sin 2t")
-    full.set_xlim(0, 0.5)
-    exact.set_xlabel("t [s]")
-    full.legend()
+        axes[1].plot(run["time"][mask], (run["r"] - run["F"])[mask], color=colour, lw=1, label=label)
+    for label, run, colour in controllers("fig3", "continuous"):
+        mask = run["time"] >= 2.0
+        axes[2].plot(run["time"][mask], (run["r"] - run["F"])[mask], color=colour, lw=1, label=label)
+    axes[0].set(ylabel="e = r - F [N]", title=f"Fig. 4: tracking error, r = 1200 + 200 sin 2t, {label_h}")
+    axes[0].set_xlim(0, 2.0)
+    axes[1].set(ylabel="e [N]", title=f"after 2 s, {label_h}")
+    axes[1].set_yscale("symlog", linthresh=1.0)
+    axes[2].set(ylabel="e [N]", title="after 2 s, continuous", xlabel="t [s]")
+    axes[2].set_yscale("symlog", linthresh=1e-4)
+    axes[0].legend(fontsize=8)
     save(fig, "fig4_tracking_error.png")
 
-    fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(cosim3["time"], cosim3["Vin"], label=label_h)
-    ax.plot(cont3["time"], cont3["Vin"], ":", label="continuous")
-    ax.set(xlabel="t [s]", ylabel="Vin [V]", title="Fig. 5: control input, r = 1200 + 200 sin 2t")
-    ax.legend()
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for ax, kind, title in ((axes[0], "co-simulation", label_h), (axes[1], "continuous", "continuous")):
+        for label, run, colour in controllers("fig3", kind):
+            ax.plot(run["time"], run["Vin"], color=colour, lw=1, label=label)
+        ax.set(ylabel="Vin [V]", title=f"Fig. 5: control input, r = 1200 + 200 sin 2t, {title}")
+        ax.set_xlim(0, 2.0)
+    axes[0].legend(fontsize=8)
+    axes[1].set_xlabel("t [s]")
     save(fig, "fig5_control_input.png")
 
     sign = runs["fig3 co-simulation, sign switching"]
@@ -159,7 +210,9 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
 
     table = outdir / "metrics.md"
     header = (f"Metrics (co-simulation h = {step:g} s, Gauss-Seidel, {stop:g} s; continuous solve "
-              "rtol 1e-8). Rows marked compensated use the controller's sampling_compensation.\n\n")
+              "rtol 1e-8). Rows name their controller when it is not HOSMC (PIOBC: the reconstruction of the "
+              "paper's baseline; PI: the industrial loop, ±10 V); rows marked compensated use HOSMC's "
+              "sampling_compensation.\n\n")
     table.write_text(header + markdown_table({name: _metrics(run) for name, run in runs.items()}))
     written.append(table)
     return written
