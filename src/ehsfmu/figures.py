@@ -173,7 +173,7 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
     axes[1].set(ylabel="e [N]", title=f"after 2 s, {label_h}")
     axes[1].set_yscale("symlog", linthresh=1.0)
     axes[2].set(ylabel="e [N]", title="after 2 s, continuous", xlabel="t [s]")
-    axes[2].set_yscale("symlog", linthresh=1e-4)
+    axes[2].set_yscale("symlog", linthresh=1e-6)
     axes[0].legend(fontsize=8)
     save(fig, "fig4_tracking_error.png")
 
