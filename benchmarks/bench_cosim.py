@@ -136,11 +136,11 @@ def fmpy_simulate_ssp(stop):
 
 
 def libcosim(stop):
-    try:
-        import libcosimpy  # noqa: F401
-    except ImportError:
+    from ehsfmu.libcosim_engine import libcosim_available, simulate_ssp_libcosim
+
+    if not libcosim_available():
         return None, "libcosimpy not installed"
-    return None, "not wired yet"
+    return timed(simulate_ssp_libcosim, SSP, "fig3", stop=stop)[0], "jacobi, recorded every step"
 
 
 def peak_rss_of_child(stop) -> tuple[float, float]:

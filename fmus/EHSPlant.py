@@ -25,6 +25,7 @@ class EHSPlant(Fmi2Slave):
         self.variables.parameters(PlantParameters())
         self.variables.install_accessors()
         self.model = None
+        self.variables.install_state(self, ("model",))
 
     def setup_experiment(self, start_time, stop_time, tolerance):
         self.variables.time = start_time

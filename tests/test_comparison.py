@@ -48,7 +48,7 @@ def test_the_ssds_differ_only_in_the_controller_component(root):
         assert _interface(controller) == _interface(_controller_element(reference))
         assert len(_interface(controller)) == 6
         bindings = [(b.get("source"), b.get("prefix")) for b in controller.iter(f"{{{NS['ssd']}}}ParameterBinding")]
-        assert bindings == [("resources/fig3.ssv", "controller."), ("resources/fig3.ssv", f"{kind}.")]
+        assert bindings == [(f"resources/fig3/{kind}.ssv", None)]
 
 
 @pytest.fixture(scope="module")

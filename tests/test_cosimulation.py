@@ -290,8 +290,10 @@ def test_cli_build_makes_fmus_and_packages_from_a_project_folder(root, tmp_path)
     (project / "ssp").mkdir()
     for script in (root / "fmus").glob("*.py"):
         shutil.copy2(script, project / "fmus")
-    for source in list((root / "ssp").glob("*.ssd")) + list((root / "ssp").glob("*.ssv")):
+    for source in (root / "ssp").glob("*.ssd"):
         shutil.copy2(source, project / "ssp")
+    for folder in (p for p in (root / "ssp").iterdir() if p.is_dir()):
+        shutil.copytree(folder, project / "ssp" / folder.name)
     run = _cli("build", "--root", project)
     assert run.returncode == 0, run.stderr
     assert sorted(p.name for p in (project / "fmus").glob("*.fmu")) == sorted(f"{n}.fmu" for n in FMU_SCRIPTS)

@@ -191,8 +191,8 @@ def test_an_ssv_with_a_bad_value_fails_with_the_fmus_message(ssp, tmp_path):
     with zipfile.ZipFile(ssp) as source, zipfile.ZipFile(target, "w") as out:
         for item in source.namelist():
             data = source.read(item)
-            if item == "resources/fig3.ssv":
-                data = data.replace(b'name="HOSMC.a"><ssv:Real value="10"', b'name="HOSMC.a"><ssv:Real value="-3"')
+            if item == "resources/fig3/HOSMC.ssv":
+                data = data.replace(b'name="a"><ssv:Real value="10"', b'name="a"><ssv:Real value="-3"')
             out.writestr(item, data)
     run = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(target), "--stop", "0.01"],
                          capture_output=True, text=True)

@@ -92,7 +92,7 @@ def build_fmu(script: Path, package: Path, dest: Path) -> Path:
         for module in FMU_RUNTIME_MODULES:
             shutil.copy2(package / f"{module}.py", staged)
         built = FmuBuilder.build_FMU(script, dest=Path(tmp), project_files=[staged],
-                                     needsExecutionTool=False)
+                                     needsExecutionTool=False, canGetAndSetFMUstate=True)
         target = dest / built.name
         units = _load_units(script)
         with zipfile.ZipFile(built) as source, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as out:
@@ -107,8 +107,12 @@ def build_fmu(script: Path, package: Path, dest: Path) -> Path:
 def build_all(root: Path, fmus_only: bool = False, out: Path | None = None) -> list[Path]:
     """Build every FMU into ``out/fmus`` and, unless ``fmus_only``, every SSP into ``out/ssp``.
 
+    The cross-check reference results of every FMU go into ``out/fmus/cross-check/``
+    (:mod:`ehsfmu.crosscheck`).
+
     ``out`` defaults to the project folder ``root``.
     """
+    from .crosscheck import write_cross_check
     from .ssp import pack_ssp
 
     out = root if out is None else Path(out)
@@ -116,6 +120,7 @@ def build_all(root: Path, fmus_only: bool = False, out: Path | None = None) -> l
     fmu_dir.mkdir(parents=True, exist_ok=True)
     package = Path(__file__).resolve().parent
     built = [build_fmu(root / "fmus" / f"{name}.py", package, fmu_dir) for name in FMU_SCRIPTS]
+    built += write_cross_check(fmu_dir / "cross-check")
     if not fmus_only:
         ssp_dir.mkdir(parents=True, exist_ok=True)
         for ssd in sorted((root / "ssp").glob("*.ssd")):

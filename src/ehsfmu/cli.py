@@ -48,19 +48,22 @@ def _build_parser() -> argparse.ArgumentParser:
 
     simulate = commands.add_parser("simulate", help="co-simulate an SSP package")
     simulate.add_argument("ssp", type=Path, help="the .ssp package")
-    simulate.add_argument("--scenario", help="parameter set (.ssv) of the package to apply")
+    simulate.add_argument("--scenario", help="scenario of the package (resources/<scenario>/*.ssv) to apply")
     simulate.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
                           metavar="COMPONENT.PARAM=VALUE", help="override a parameter (repeatable)")
     simulate.add_argument("--step", type=_positive, help="communication step [s] (default: the SSD's)")
     simulate.add_argument("--stop", type=_positive, help="stop time [s] (default: the SSD's)")
-    simulate.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
+    simulate.add_argument("--engine", choices=("master", "libcosim"), default="master",
+                          help="the project's master on fmpy (default) or libcosim (needs libcosimpy)")
+    simulate.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default=None,
+                          help="master only: gauss-seidel (default) or jacobi; libcosim's is jacobi")
     simulate.add_argument("--output", type=Path, help="CSV file for every connector")
     simulate.add_argument("--plot", type=Path, help="PNG file with force, error and voltage")
 
     compare = commands.add_parser("compare", help="co-simulate several SSP packages on one scenario, "
                                                   "print their metrics side by side")
     compare.add_argument("ssps", type=Path, nargs="+", metavar="SSP", help="the .ssp packages")
-    compare.add_argument("--scenario", help="parameter set (.ssv) applied to every package")
+    compare.add_argument("--scenario", help="scenario (resources/<scenario>/*.ssv) applied to every package")
     compare.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
                          metavar="COMPONENT.PARAM=VALUE", help="override a parameter in every package (repeatable)")
     compare.add_argument("--step", type=_positive, help="communication step [s] (default: each SSD's)")
@@ -75,7 +78,7 @@ def _build_parser() -> argparse.ArgumentParser:
     figures.add_argument("--stop", type=_positive, default=10.0, help="stop time [s]")
     convergence = commands.add_parser("convergence", help="tracking error against the communication step")
     convergence.add_argument("ssp", type=Path, help="the .ssp package")
-    convergence.add_argument("--scenario", help="parameter set (.ssv) of the package to apply")
+    convergence.add_argument("--scenario", help="scenario of the package (resources/<scenario>/*.ssv) to apply")
     convergence.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
                              metavar="COMPONENT.PARAM=VALUE", help="override a parameter (repeatable)")
     convergence.add_argument("--steps", type=_positive_list, default=None,
@@ -141,15 +144,26 @@ def _simulate(args) -> int:
     from .master import CoSimulation, CoSimulationError, write_csv
     from .metrics import tracking_metrics
 
-    with CoSimulation(args.ssp, args.scenario, dict(args.assignments)) as cosim:
-        try:
-            result = cosim.run(step=args.step, stop=args.stop, algorithm=args.algorithm)
-        except CoSimulationError as error:
-            if args.output is not None and error.result is not None:
-                args.output.parent.mkdir(parents=True, exist_ok=True)
-                write_csv(error.result, args.output)
-            raise
-        scenario = cosim.system.scenario
+    try:
+        if args.engine == "libcosim":
+            from .libcosim_engine import simulate_ssp_libcosim
+
+            if args.algorithm == "gauss-seidel":
+                raise ValueError("--algorithm gauss-seidel: libcosim's fixed-step algorithm is jacobi")
+            args.algorithm = "jacobi (libcosim)"
+            result = simulate_ssp_libcosim(args.ssp, args.scenario, dict(args.assignments), step=args.step,
+                                           stop=args.stop)
+            scenario = args.scenario or "default"
+        else:
+            args.algorithm = args.algorithm or "gauss-seidel"
+            with CoSimulation(args.ssp, args.scenario, dict(args.assignments)) as cosim:
+                result = cosim.run(step=args.step, stop=args.stop, algorithm=args.algorithm)
+                scenario = cosim.system.scenario
+    except CoSimulationError as error:
+        if args.output is not None and error.result is not None:
+            args.output.parent.mkdir(parents=True, exist_ok=True)
+            write_csv(error.result, args.output)
+        raise
     if args.output is not None:
         args.output.parent.mkdir(parents=True, exist_ok=True)
         write_csv(result, args.output)
@@ -159,8 +173,9 @@ def _simulate(args) -> int:
     print(f"{args.ssp.name}: scenario {scenario}, {len(result) - 1} steps of "
           f"{result['time'][1] - result['time'][0]:g} s, {args.algorithm}")
     if {"reference.F_ref", "plant.F", "controller.Vin"} <= set(names) and result["time"][-1] >= 2.0:
-        m = tracking_metrics(result["time"], result["reference.F_ref"], result["plant.F"],
-                             result["controller.Vin"])
+        rows = slice(1, None) if args.engine == "libcosim" else slice(None)
+        m = tracking_metrics(result["time"][rows], result["reference.F_ref"][rows], result["plant.F"][rows],
+                             result["controller.Vin"][rows])
         print(f"max |e| after 2 s = {m.max_error:.4g} N, RMS e = {m.rms_error:.4g} N, "
               f"peak |Vin| = {m.peak_vin:.4g} V, TV(Vin) after 2 s = {m.total_variation_vin:.4g} V")
     return 0
@@ -217,7 +232,7 @@ def main(argv=None) -> int:
     try:
         return {"build": _build, "simulate": _simulate, "compare": _compare, "figures": _figures,
                 "convergence": _convergence}[args.command](args)
-    except (SspError, ParameterError, CoSimulationError, FileNotFoundError, ValueError) as error:
+    except (SspError, ParameterError, CoSimulationError, FileNotFoundError, ValueError, ImportError) as error:
         message = " ".join(str(error).split())
         print(f"ehsfmu {args.command}: error: {message}", file=sys.stderr)
         return 1

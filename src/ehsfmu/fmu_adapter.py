@@ -40,11 +40,13 @@ class FmuVariables:
         self.values: dict[str, object] = {}
         self.failure = "not initialized"
         self.inputs: list[str] = []
+        self.signals: list[str] = []
         self.time = 0.0
 
     def signal(self, name: str, causality: str, unit: str, description: str, start: float = 0.0):
         """Register a real input or output stored as ``slave.<name>``."""
         setattr(self.slave, name, float(start))
+        self.signals.append(name)
         if causality == "input":
             self.inputs.append(name)
         kind = Fmi2Causality.input if causality == "input" else Fmi2Causality.output
@@ -116,6 +118,45 @@ class FmuVariables:
 
         slave.set_real = set_real
 
+    def install_state(self, holder, names: tuple[str, ...]) -> None:
+        """Make fmi2GetFMUstate/fmi2SetFMUstate save and restore everything a step depends on.
+
+        pythonfmu's own state holds only the registered variables; the models' internal
+        states (plant, observer, integrator) live in ``holder.<name>`` for ``name`` in
+        ``names``. A state is a dict that holds those objects with a shallow copy of their
+        attributes (all immutable: tuples, floats, frozen parameter sets), the signals, the
+        parameter values, the FMU's time and its failure, if any.
+        """
+        slave = self.slave
+
+        def snapshot(item):
+            if item is None or not hasattr(item, "__dict__") or is_dataclass(item):
+                return item, None
+            return item, dict(item.__dict__)
+
+        def get_state():
+            return {"signals": {n: getattr(slave, n) for n in self.signals}, "values": dict(self.values),
+                    "time": self.time, "failure": self.failure,
+                    "held": {n: snapshot(getattr(holder, n)) for n in names}}
+
+        def set_state(state):
+            try:
+                for name, value in state["signals"].items():
+                    setattr(slave, name, value)
+                self.values.clear()
+                self.values.update(state["values"])
+                self.time, self.failure = state["time"], state["failure"]
+                for name, (item, attributes) in state["held"].items():
+                    if attributes is not None:
+                        item.__dict__.clear()
+                        item.__dict__.update(attributes)
+                    setattr(holder, name, item)
+            except Exception as error:  # no exception may reach pythonfmu (module docstring)
+                self.fail(error)
+
+        slave._get_fmu_state = get_state
+        slave._set_fmu_state = set_state
+
     def begin_step(self, current_time: float, step_size: float) -> bool:
         """Check a doStep request and the inputs; log the reason and return False to refuse it.
 
@@ -182,6 +223,7 @@ class TimeSignal:
         self.variables.parameters(parameters())
         self.variables.install_accessors()
         self.params = None
+        self.variables.install_state(self, ("params",))
 
     def setup(self, start_time: float) -> None:
         self.variables.time = start_time
@@ -251,6 +293,7 @@ class SampledController:
         self.variables.parameters(parameters())
         self.variables.install_accessors()
         self.model = None
+        self.variables.install_state(self, ("model",))
 
     def setup(self, start_time: float) -> None:
         self.variables.time = start_time

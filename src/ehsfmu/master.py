@@ -145,7 +145,7 @@ class CoSimulation:
     ssp : path
         The ``.ssp`` package.
     scenario : str, optional
-        Name of an ``.ssv`` parameter set in the package (default: the SSD's bindings).
+        Name of a scenario of the package (default: the SSD's bindings).
     parameters : dict, optional
         ``{"component.variable": value}`` applied after the SSP's parameter bindings.
     """
@@ -200,7 +200,7 @@ class CoSimulation:
         self._assignments = {c.name: {} for c in self.system.components}
         for component in self.system.components:
             for name, (kind, text) in component.parameters.items():
-                self._assign(component.name, name, text, f"{self.system.scenario}.ssv: {component.name}.{name}")
+                self._assign(component.name, name, text, f"scenario {self.system.scenario}: {component.name}.{name}")
         for key, value in self.parameters.items():
             if "." not in key:
                 raise ParameterError(f"parameter {key!r}: expected component.variable")

@@ -7,12 +7,15 @@ every referenced SSV against the SSP 1.0 schemas; the few things it does not kee
 (the default experiment, the fixed step of the ``osp:FixedStepAlgorithm`` annotation,
 connector types) are read here.
 
-Scenarios: every ``resources/<name>.ssv`` of the package is a scenario. The SSD's
-parameter bindings name the default one; choosing another scenario replaces the
-source of every binding that refers to the default scenario file. Bindings carry a
-``prefix`` (``"controller."``): a parameter ``controller.eps`` of the scenario applies
-to connector ``eps`` of component ``controller``; parameters with another prefix
-belong to other components.
+Scenarios: every folder ``resources/<scenario>/`` of the package is a scenario, with
+one parameter set per component, named after what it parameterizes
+(``reference.ssv``, ``plant.ssv``, ``disturbance.ssv``, and ``HOSMC.ssv``, ``PIOBC.ssv``,
+``PI.ssv`` for each kind of controller). Their parameters have the bare names of the
+component's variables, so that any SSP tool applies them (libcosim does). The SSD's
+component-level parameter bindings name the default scenario's files; choosing another
+scenario replaces ``resources/<default>/`` by ``resources/<scenario>/`` in every
+binding. A binding's ``prefix`` is prepended to the names of its parameter set, as
+the SSP standard defines.
 """
 from __future__ import annotations
 
@@ -84,7 +87,11 @@ class SystemDescription:
 
 
 def pack_ssp(ssd: Path, fmu_dir: Path, target: Path) -> Path:
-    """Pack ``ssd`` with the FMUs it references (from ``fmu_dir``) and every ``.ssv`` beside it."""
+    """Pack ``ssd`` with the FMUs it references (from ``fmu_dir``) and every scenario beside it.
+
+    A scenario is a folder beside the SSD holding ``.ssv`` files; it is packed as
+    ``resources/<folder>/``.
+    """
     root = ET.parse(ssd).getroot()
     sources = sorted({c.get("source") for c in root.iter(f"{{{NS['ssd']}}}Component")})
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
@@ -94,8 +101,8 @@ def pack_ssp(ssd: Path, fmu_dir: Path, target: Path) -> Path:
             if not fmu.is_file():
                 raise SspError(f"{ssd.name}: component source {source} needs {fmu}, which is not built")
             archive.write(fmu, source)
-        for ssv in sorted(ssd.parent.glob("*.ssv")):
-            archive.write(ssv, f"resources/{ssv.name}")
+        for ssv in sorted(ssd.parent.glob("*/*.ssv")):
+            archive.write(ssv, f"resources/{ssv.parent.name}/{ssv.name}")
     return target
 
 
@@ -138,12 +145,16 @@ def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription
     except Exception as error:
         raise SspError(f"{path.name}: {error}") from None
 
-    scenarios = sorted(Path(n).stem for n in names if n.startswith("resources/") and n.endswith(".ssv"))
+    scenarios = sorted({n.split("/")[1] for n in names
+                        if n.startswith("resources/") and n.endswith(".ssv") and n.count("/") == 2})
     root = ET.fromstring(ssd_xml)
     system = root.find("ssd:System", NS)
 
     bound = {b.get("source") for b in system.iter(f"{{{NS['ssd']}}}ParameterBinding") if b.get("source")}
-    default_scenario = Path(sorted(bound)[0]).stem if bound else None
+    folders = {source.split("/")[1] for source in bound if source.startswith("resources/") and source.count("/") == 2}
+    if len(folders) > 1:
+        raise SspError(f"{path.name}: the parameter bindings refer to more than one scenario ({', '.join(sorted(folders))})")
+    default_scenario = next(iter(folders), None)
     chosen = scenario or default_scenario
     if scenario is not None and scenario not in scenarios:
         raise SspError(f"{path.name}: no scenario {scenario!r} (scenarios: {', '.join(scenarios) or 'none'})")
@@ -163,12 +174,11 @@ def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription
             source = binding.get("source")
             if source is None:
                 continue
-            if default_scenario and Path(source).stem == default_scenario and chosen:
-                source = f"resources/{chosen}.ssv"
+            if default_scenario and chosen and source.startswith(f"resources/{default_scenario}/"):
+                source = f"resources/{chosen}/" + source.split("/", 2)[2]
             prefix = binding.get("prefix") or ""
             for name, value in _read_parameter_values(path, source).items():
-                if name.startswith(prefix):
-                    component.parameters[name[len(prefix):]] = value
+                component.parameters[prefix + name] = value
         components.append(component)
 
     known = {c.name: c for c in components}

@@ -1,0 +1,98 @@
+/* A minimal FMI 2.0 co-simulation host: loads an FMU's shared library with dlopen and
+ * drives it through the standard fmi2 functions only.
+ *
+ * usage: fmi2_host LIBRARY GUID RESOURCE_URI STEP IN_REFS OUT_REFS < inputs > outputs
+ *   IN_REFS, OUT_REFS: comma-separated value references of the real inputs and outputs.
+ *   inputs: one line per communication point k = 0..n, the input values at that point.
+ *   outputs: one line per communication point, the output values (%.17g).
+ * At k = 0 the inputs are set in initialization mode; for k >= 1 they are set before the
+ * step from t = (k-1)*STEP, as a Gauss-Seidel master that runs the plant first does.
+ */
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "fmi2Functions.h"
+
+#define MAX_VARS 64
+
+static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
+    (void)env;
+    va_list args;
+    va_start(args, message);
+    fprintf(stderr, "[%s %d %s] ", instance, (int)status, category);
+    vfprintf(stderr, message, args);
+    fputc('\n', stderr);
+    va_end(args);
+}
+
+static size_t parse_refs(const char *text, fmi2ValueReference *refs) {
+    size_t n = 0;
+    char *copy = strdup(text), *token = strtok(copy, ",");
+    while (token && n < MAX_VARS) {
+        refs[n++] = (fmi2ValueReference)strtoul(token, NULL, 10);
+        token = strtok(NULL, ",");
+    }
+    free(copy);
+    return n;
+}
+
+static int read_line(size_t n, fmi2Real *values) {
+    for (size_t i = 0; i < n; i++)
+        if (scanf("%lf", &values[i]) != 1) return 0;
+    return 1;
+}
+
+static void write_line(size_t n, const fmi2Real *values) {
+    for (size_t i = 0; i < n; i++) printf(i ? ",%.17g" : "%.17g", values[i]);
+    putchar('\n');
+}
+
+#define LOAD(name)                                                                      \
+    name##TYPE *name = (name##TYPE *)dlsym(library, #name);                             \
+    if (!name) { fprintf(stderr, "missing symbol %s\n", #name); return 3; }
+
+int main(int argc, char **argv) {
+    if (argc != 7) {
+        fprintf(stderr, "usage: %s LIBRARY GUID RESOURCE_URI STEP IN_REFS OUT_REFS\n", argv[0]);
+        return 2;
+    }
+    void *library = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!library) { fprintf(stderr, "dlopen failed: %s\n", dlerror()); return 3; }
+    LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
+    LOAD(fmi2ExitInitializationMode) LOAD(fmi2SetReal) LOAD(fmi2GetReal) LOAD(fmi2DoStep)
+    LOAD(fmi2Terminate) LOAD(fmi2FreeInstance)
+
+    const double step = atof(argv[4]);
+    fmi2ValueReference in_refs[MAX_VARS], out_refs[MAX_VARS];
+    size_t n_in = parse_refs(argv[5], in_refs), n_out = parse_refs(argv[6], out_refs);
+    fmi2Real in[MAX_VARS], out[MAX_VARS];
+
+    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    fmi2Component c = fmi2Instantiate("host", fmi2CoSimulation, argv[2], argv[3], &callbacks,
+                                      fmi2False, fmi2True);
+    if (!c) { fprintf(stderr, "fmi2Instantiate failed\n"); return 4; }
+    if (fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) > fmi2Warning ||
+        fmi2EnterInitializationMode(c) > fmi2Warning) return 5;
+    if (!read_line(n_in, in)) { fprintf(stderr, "no inputs\n"); return 6; }
+    if (fmi2SetReal(c, in_refs, n_in, in) > fmi2Warning || fmi2ExitInitializationMode(c) > fmi2Warning ||
+        fmi2GetReal(c, out_refs, n_out, out) > fmi2Warning) return 7;
+    write_line(n_out, out);
+    for (long k = 1; read_line(n_in, in); k++) {
+        if (fmi2SetReal(c, in_refs, n_in, in) > fmi2Warning) return 8;
+        fmi2Status status = fmi2DoStep(c, (k - 1) * step, step, fmi2True);
+        if (status > fmi2Warning) { fprintf(stderr, "fmi2DoStep failed at step %ld: %d\n", k, (int)status); return 9; }
+        if (fmi2GetReal(c, out_refs, n_out, out) > fmi2Warning) return 10;
+        write_line(n_out, out);
+    }
+    fmi2Terminate(c);
+    fmi2FreeInstance(c);
+    fflush(stdout);
+    /* Skip the static destructors: pythonfmu 0.7.0's binary can corrupt the heap when the
+     * process tears down the interpreter it embedded (see the README, "Process teardown"). */
+    _exit(0);
+}

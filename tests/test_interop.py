@@ -1,0 +1,250 @@
+"""Tier 3: the artefacts in other tools — SSP schemas, libcosim, fmpy's SSP runner, a C host, cross-check."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ehsfmu.build import FMU_SCRIPTS
+from ehsfmu.libcosim_engine import libcosim_available, simulate_ssp_libcosim
+from ehsfmu.master import simulate_ssp
+from ehsfmu.ssp import read_ssp
+
+pytestmark = pytest.mark.fmu
+
+PACKAGES = ("EHSForceControl", "EHSForceControl_PIOBC", "EHSForceControl_PI")
+needs_libcosim = pytest.mark.skipif(not libcosim_available(), reason="libcosimpy is not installed")
+
+
+# --- SSP conformance ----------------------------------------------------------------------
+
+def _schema(name):
+    import fmpy
+    from lxml import etree
+
+    folder = Path(fmpy.__file__).parent / "ssp" / "schema"
+    return etree.XMLSchema(etree.parse(str(folder / name)))
+
+
+def test_every_ssd_and_ssv_validates_against_the_ssp_1_0_schemas(root):
+    from lxml import etree
+
+    ssd_schema = _schema("SystemStructureDescription.xsd")
+    ssv_schema = _schema("SystemStructureParameterValues.xsd")
+    documents = sorted((root / "ssp").glob("*.ssd")) + sorted((root / "ssp").glob("*/*.ssv"))
+    assert len(documents) == 3 + 4 * 6
+    for path in documents:
+        schema = ssd_schema if path.suffix == ".ssd" else ssv_schema
+        document = etree.parse(str(path))
+        assert schema.validate(document), f"{path.relative_to(root)}: {schema.error_log}"
+
+
+def test_a_schema_violation_is_detected(root, tmp_path):
+    from lxml import etree
+
+    broken = (root / "ssp" / "EHSForceControl.ssd").read_text().replace('kind="input"', 'kind="sideways"', 1)
+    assert not _schema("SystemStructureDescription.xsd").validate(etree.fromstring(broken.encode()))
+
+
+def test_every_scenario_has_a_parameter_set_for_every_binding(built):
+    for stem in PACKAGES:
+        package = built / "ssp" / f"{stem}.ssp"
+        with zipfile.ZipFile(package) as archive:
+            names = set(archive.namelist())
+        system = read_ssp(package)
+        for scenario in system.scenarios:
+            chosen = read_ssp(package, scenario)
+            assert all(c.parameters for c in chosen.components), (stem, scenario)
+        assert {f"resources/{s}/{c}.ssv" for s in system.scenarios
+                for c in ("reference", "plant", "disturbance")} <= names
+
+
+# --- FMU state ----------------------------------------------------------------------------
+
+def _instantiate(built, name):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    path = str(built / "fmus" / f"{name}.fmu")
+    description = read_model_description(path)
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(path),
+                    modelIdentifier=description.coSimulation.modelIdentifier, instanceName=name)
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    return description, fmu
+
+
+STATE_CASES = {
+    "EHSPlant": ({"Vin": 3.0}, ["F", "dF", "Fh", "P1", "P2"]),
+    "HOSMCController": ({"F_ref": 1200.0, "dF_ref": 400.0, "d3F_ref": -1600.0}, ["Vin", "xhat1", "xhat2", "xhat3", "s"]),
+    "PIOBCController": ({"F_ref": 1200.0, "dF_ref": 400.0}, ["Vin", "xhat1", "xhat2", "xhat3", "sigma"]),
+    "PIController": ({"F_ref": 1200.0}, ["Vin", "e", "integral"]),
+    "ForceReference": ({}, ["F_ref", "dF_ref"]),
+    "DisturbanceSource": ({}, ["d1", "d2"]),
+}
+
+
+@pytest.mark.parametrize("name", FMU_SCRIPTS)
+def test_get_and_set_fmu_state_rolls_back_every_internal_state(built, name):
+    description, fmu = _instantiate(built, name)
+    assert description.coSimulation.canGetAndSetFMUstate
+    refs = {v.name: v.valueReference for v in description.modelVariables}
+    inputs, outputs = STATE_CASES[name]
+    h = 1e-4
+
+    def steps(first, count):
+        rows = []
+        for k in range(first, first + count):
+            values = dict(inputs)
+            if "F_ref" in inputs and name != "ForceReference":
+                values["F_meas"] = 5.0 * k
+            fmu.setReal([refs[n] for n in values], list(values.values()))
+            fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
+            rows.append(fmu.getReal([refs[n] for n in outputs]))
+        return rows
+
+    steps(0, 40)
+    state = fmu.getFMUstate()
+    first = steps(40, 30)
+    later = steps(70, 5)
+    fmu.setFMUstate(state)
+    again = steps(40, 30)
+    fmu.freeFMUstate(state)
+    assert again == first
+    assert later[0] != first[0]
+    fmu.terminate()
+
+
+# --- libcosim -----------------------------------------------------------------------------
+
+@needs_libcosim
+@pytest.mark.parametrize("stem", PACKAGES)
+def test_libcosim_runs_every_package_and_matches_the_jacobi_master(built, stem):
+    package = built / "ssp" / f"{stem}.ssp"
+    stop = 5.0 if stem == "EHSForceControl" else 1.0
+    # Jacobi adds a step of delay in the loop; PIOBC diverges with it at the packages' 1e-4 s.
+    step = 2.5e-5 if stem == "EHSForceControl_PIOBC" else None
+    ours = simulate_ssp(package, "fig3", stop=stop, step=step, algorithm="jacobi")
+    theirs = simulate_ssp_libcosim(package, "fig3", stop=stop, step=step)
+    assert theirs.dtype.names == ours.dtype.names
+    assert np.all(np.isnan(theirs[0].tolist()[1:]))
+    np.testing.assert_array_equal(theirs["time"], ours["time"])
+    force, reference = ours["plant.F"][1:], theirs["plant.F"][1:]
+    rms_difference = np.sqrt(np.mean((force - reference) ** 2))
+    assert rms_difference <= 0.01 * np.sqrt(np.mean(force ** 2))
+    np.testing.assert_allclose(theirs["reference.F_ref"][1:], ours["reference.F_ref"][1:], rtol=1e-12)
+
+
+@needs_libcosim
+def test_libcosim_applies_another_scenario_and_overrides(built):
+    package = built / "ssp" / "EHSForceControl.ssp"
+    run = simulate_ssp_libcosim(package, "fig6", {"disturbance.d1_amplitude": "5"}, stop=0.01)
+    time = run["time"][1:]
+    np.testing.assert_allclose(run["reference.F_ref"][1:], 1000.0 + 300.0 * np.sin(5.0 * time), rtol=1e-12)
+    np.testing.assert_allclose(run["disturbance.d1"][1:], 5.0 * np.cos(time), rtol=1e-12)
+
+
+@needs_libcosim
+def test_cli_simulates_with_libcosim(built, tmp_path):
+    target = tmp_path / "run.csv"
+    run = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(built / "ssp" / "EHSForceControl.ssp"),
+                          "--engine", "libcosim", "--stop", "0.05", "--output", str(target)],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "jacobi (libcosim)" in run.stdout
+    assert target.read_text().splitlines()[0].startswith("time,reference.F_ref")
+    bad = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(built / "ssp" / "EHSForceControl.ssp"),
+                          "--engine", "libcosim", "--algorithm", "gauss-seidel"], capture_output=True, text=True)
+    assert bad.returncode == 1 and "libcosim's fixed-step algorithm is jacobi" in bad.stderr
+
+
+# --- fmpy's own SSP runner ----------------------------------------------------------------
+
+@pytest.mark.parametrize("stem", PACKAGES)
+def test_fmpy_simulate_ssp_loads_and_runs_every_package(built, stem):
+    from fmpy.ssp.simulation import simulate_ssp as fmpy_simulate_ssp
+
+    result = fmpy_simulate_ssp(str(built / "ssp" / f"{stem}.ssp"), stop_time=0.01, step_size=1e-4)
+    names = result.dtype.names
+    assert {"reference.F_ref", "plant.F", "controller.Vin"} <= set(names)
+    assert len(result) >= 100 and np.all(np.isfinite(result["plant.F"]))
+    # It ignores the SSD's parameter bindings: the disturbance runs with the FMU's defaults.
+    assert np.abs(result["disturbance.d1"]).max() > 0.0
+
+
+# --- a non-Python host ----------------------------------------------------------------------
+
+def _libpython() -> str | None:
+    name = sysconfig.get_config_var("LDLIBRARY") or ""
+    path = Path(sysconfig.get_config_var("LIBDIR") or "") / name
+    return str(path) if (name.endswith(".so") or ".so." in name) and path.is_file() else None
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None or _libpython() is None,
+                    reason="needs gcc and a shared libpython")
+def test_a_c_host_reproduces_the_python_host_controller_output(built, root, tmp_path):
+    import fmpy
+    import numpy as np_module
+    from fmpy import read_model_description
+
+    host = tmp_path / "fmi2_host"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run(["gcc", "-O1", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{headers}", "-o", str(host),
+                    str(root / "tests" / "c_host" / "fmi2_host.c"), "-ldl"], check=True)
+    fmu = built / "fmus" / "HOSMCController.fmu"
+    description = read_model_description(str(fmu))
+    refs = {v.name: v.valueReference for v in description.modelVariables}
+    inputs = ["F_meas", "F_ref", "dF_ref", "d2F_ref", "d3F_ref"]
+    outputs = ["Vin", "xhat1", "xhat2", "xhat3", "s"]
+    python_host = simulate_ssp(built / "ssp" / "EHSForceControl.ssp", "fig3", stop=0.3)
+    unzipped = tmp_path / "fmu"
+    zipfile.ZipFile(fmu).extractall(unzipped)
+    library = unzipped / "binaries" / "linux64" / f"{description.coSimulation.modelIdentifier}.so"
+    feed = "\n".join(" ".join(repr(float(python_host[f"controller.{n}"][k])) for n in inputs)
+                     for k in range(len(python_host)))
+    env = dict(os.environ, LD_PRELOAD=_libpython(),
+               PYTHONPATH=str(Path(np_module.__file__).resolve().parents[1]))
+    command = [str(host), str(library), description.guid, (unzipped / "resources").as_uri(), "1e-4",
+               ",".join(str(refs[n]) for n in inputs), ",".join(str(refs[n]) for n in outputs)]
+    run = subprocess.run(command, input=feed, capture_output=True, text=True, env=env)
+    assert run.returncode == 0, run.stderr
+    got = np.array([[float(x) for x in line.split(",")] for line in run.stdout.split()])
+    expected = np.column_stack([python_host[f"controller.{n}"] for n in outputs])
+    assert got.shape == expected.shape
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
+
+    without_preload = subprocess.run(command, input=feed, capture_output=True, text=True,
+                                     env={k: v for k, v in env.items() if k != "LD_PRELOAD"})
+    assert without_preload.returncode == 3 and "undefined symbol" in without_preload.stderr
+
+
+# --- cross-check reference results -------------------------------------------------------
+
+@pytest.mark.parametrize("name", FMU_SCRIPTS)
+def test_fmpy_reproduces_the_cross_check_reference_of_every_fmu(built, name):
+    from fmpy import simulate_fmu
+    from fmpy.util import read_csv, validate_result
+
+    folder = built / "fmus" / "cross-check" / name
+    options = dict(line.split(", ") for line in (folder / f"{name}_ref.opt").read_text().splitlines())
+    reference = read_csv(str(folder / f"{name}_ref.csv"))
+    inputs = folder / f"{name}_in.csv"
+    signals = read_csv(str(inputs)) if inputs.exists() else None
+    assert (signals is None) == (name in ("ForceReference", "DisturbanceSource"))
+    result = simulate_fmu(str(built / "fmus" / f"{name}.fmu"), start_time=float(options["StartTime"]),
+                          stop_time=float(options["StopTime"]), output_interval=float(options["StepSize"]),
+                          input=signals, output=list(reference.dtype.names[1:]))
+    assert len(result) == len(reference)
+    assert validate_result(result, reference) == 0
+    for column in reference.dtype.names[1:]:
+        scale = max(1.0, np.abs(reference[column]).max())
+        assert np.abs(result[column] - reference[column]).max() <= 1e-9 * scale, column
