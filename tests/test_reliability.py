@@ -79,6 +79,31 @@ def test_a_huge_step_is_sub_stepped():
                                rtol=1e-8, atol=1e-6)
 
 
+@pytest.mark.parametrize("name,parameter,value", [("HOSMCController", "eps", 0.5), ("EHSPlant", "ks", 1.0),
+                                                  ("PIOBCController", "k1", 9.0), ("PIController", "Kp", 1.0),
+                                                  ("ForceReference", "amplitude", 1.0)])
+def test_setting_a_parameter_after_initialization_is_refused_by_name(name, parameter, value):
+    slave, refs = _slave(name)
+    before = slave.get_real([refs[parameter]])
+    slave.set_real([refs[parameter]], [value])
+    assert f"parameter {parameter} is fixed: it cannot change after initialization" in _last_error(slave)
+    assert slave.log_queue[-1].status.name == "error"
+    assert slave.get_real([refs[parameter]]) == before
+
+
+def test_vin_far_beyond_the_valve_range_is_discarded_with_a_message_and_finite_outputs():
+    slave, refs = _slave("EHSPlant")
+    outputs = [vr for vr, v in slave.vars.items() if v.causality.name == "output"]
+    slave.set_real([refs["Vin"]], [1e6])
+    k = 0
+    while slave.do_step(k * 1e-4, 1e-4):
+        k += 1
+        assert k < 50, "a million volts should drive the piston to the cylinder end within 5 ms"
+    assert "ChamberVolumeError: chamber volume vanished" in _last_error(slave)
+    assert all(math.isfinite(v) for v in slave.get_real(outputs))
+    assert slave.do_step(k * 1e-4, 1e-4) is False  # the state stays at the last valid one: a retry fails too
+
+
 def test_step_before_initialization_is_refused():
     slave = load_adapter("HOSMCController")(instance_name="early")
     assert slave.do_step(0.0, 1e-4) is False

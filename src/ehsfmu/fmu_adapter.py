@@ -42,6 +42,7 @@ class FmuVariables:
         self.inputs: list[str] = []
         self.signals: list[str] = []
         self.time = 0.0
+        self.initialized = False
 
     def signal(self, name: str, causality: str, unit: str, description: str, start: float = 0.0):
         """Register a real input or output stored as ``slave.<name>``."""
@@ -67,7 +68,7 @@ class FmuVariables:
             allowed = "true or false" if isinstance(value, bool) else describe_range(meta)
             description = f"{meta['description']} (allowed {allowed})"
             getter = (lambda n=f.name: self.values[n])
-            setter = (lambda v, n=f.name: self.values.__setitem__(n, v))
+            setter = (lambda v, n=f.name: self._set_parameter(n, v))
             if isinstance(value, bool):
                 variable = Boolean(f.name, causality=Fmi2Causality.parameter,
                                    variability=Fmi2Variability.fixed, description=description,
@@ -83,8 +84,21 @@ class FmuVariables:
                 self.units[f.name] = meta["unit"]
             self.slave.register_variable(variable)
 
+    def _set_parameter(self, name: str, value) -> None:
+        if self.initialized:
+            # variability "fixed": FMI allows no change after initialization; pythonfmu cannot
+            # return fmi2Error from fmi2SetReal, so the value is ignored with an error message.
+            self.slave.log(f"parameter {name} is fixed: it cannot change after initialization "
+                           f"(value {value!r} ignored, {name} stays {self.values[name]!r})", Fmi2Status.error)
+            return
+        self.values[name] = value
+
     def build(self, cls):
-        """The dataclass ``cls`` with the current parameter values (validated by its constructor)."""
+        """The dataclass ``cls`` with the current parameter values (validated by its constructor).
+
+        After the first call the parameters are fixed: later sets are refused with a message.
+        """
+        self.initialized = True
         kwargs = {}
         for f in fields(cls):
             nested = f.default_factory() if callable(f.default_factory) else None
@@ -136,7 +150,7 @@ class FmuVariables:
 
         def get_state():
             return {"signals": {n: getattr(slave, n) for n in self.signals}, "values": dict(self.values),
-                    "time": self.time, "failure": self.failure,
+                    "time": self.time, "failure": self.failure, "initialized": self.initialized,
                     "held": {n: snapshot(getattr(holder, n)) for n in names}}
 
         def set_state(state):
@@ -146,6 +160,7 @@ class FmuVariables:
                 self.values.clear()
                 self.values.update(state["values"])
                 self.time, self.failure = state["time"], state["failure"]
+                self.initialized = state["initialized"]
                 for name, (item, attributes) in state["held"].items():
                     if attributes is not None:
                         item.__dict__.clear()
