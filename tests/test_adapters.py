@@ -12,13 +12,13 @@ from ehsfmu.control import HOSMC
 from ehsfmu.backstepping import PIOBC
 from ehsfmu.fmu_adapter import CONTROLLER_INPUTS
 from ehsfmu.parameters import (ActuatorParameters, ControllerParameters, DisturbanceParameters, PIOBCParameters,
-                               PIParameters, PlantParameters, ReferenceParameters)
+                               PIParameters, PlantHFParameters, PlantParameters, ReferenceParameters)
 from ehsfmu.pi_control import PIForceController
 from ehsfmu.plant import Plant
 from ehsfmu.reference import reference_signal
 
 ADAPTERS = {"EHSPlant": PlantParameters, "HOSMCController": ControllerParameters,
-            "PIOBCController": PIOBCParameters, "PIController": PIParameters,
+            "PIOBCController": PIOBCParameters, "PIController": PIParameters, "EHSPlantHF": PlantHFParameters,
             "DisturbanceSource": DisturbanceParameters,
             "ForceReference": ReferenceParameters}
 

@@ -271,12 +271,12 @@ def test_cli_figures_writes_every_figure_and_the_table(ssp, tmp_path):
     names = {"fig2_estimation_error.png", "fig3_response.png", "fig4_tracking_error.png",
              "fig5_control_input.png", "fig6_response.png", "switching_linear_vs_sign.png",
              "fig7_estimation_error_eps.png", "fig8_responses_gamma.png", "fig9_tracking_error_gamma.png",
-             "saturated_valve.png", "observer_peaking.png"}
+             "saturated_valve.png", "observer_peaking.png", "realistic_actuator.png"}
     for name in names:
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
     table = (tmp_path / "metrics.md").read_text().splitlines()
     rows = [line for line in table if line.startswith("| ")][1:]
-    assert len(rows) == 22
+    assert len(rows) == 25
     continuous = next(r for r in rows if r.startswith("| fig3 continuous"))
     cosim = next(r for r in rows if r.startswith("| fig3 co-simulation |"))
     assert float(continuous.split("|")[2]) < 1e-3 < float(cosim.split("|")[2])

@@ -39,7 +39,7 @@ def test_every_ssd_and_ssv_validates_against_the_ssp_1_0_schemas(root):
     ssd_schema = _schema("SystemStructureDescription.xsd")
     ssv_schema = _schema("SystemStructureParameterValues.xsd")
     documents = sorted((root / "ssp").glob("*.ssd")) + sorted((root / "ssp").glob("*/*.ssv"))
-    assert len(documents) == 3 + 4 * 6
+    assert len(documents) == 6 + 4 * 7
     for path in documents:
         schema = ssd_schema if path.suffix == ".ssd" else ssv_schema
         document = etree.parse(str(path))
@@ -85,6 +85,7 @@ def _instantiate(built, name):
 
 STATE_CASES = {
     "EHSPlant": ({"Vin": 3.0}, ["F", "dF", "Fh", "P1", "P2"]),
+    "EHSPlantHF": ({"Vin": 3.0}, ["F", "dF", "Fh", "P1", "P2", "xv"]),
     "HOSMCController": ({"F_ref": 1200.0, "dF_ref": 400.0, "d3F_ref": -1600.0}, ["Vin", "xhat1", "xhat2", "xhat3", "s"]),
     "PIOBCController": ({"F_ref": 1200.0, "dF_ref": 400.0}, ["Vin", "xhat1", "xhat2", "xhat3", "sigma"]),
     "PIController": ({"F_ref": 1200.0}, ["Vin", "e", "integral"]),

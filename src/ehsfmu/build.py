@@ -19,11 +19,11 @@ from xml.etree import ElementTree as ET
 __all__ = ["FMU_SCRIPTS", "FMU_RUNTIME_MODULES", "build_fmu", "build_all", "complete_model_description", "SI_UNITS"]
 
 #: The FMUs of the project, by adapter script in fmus/.
-FMU_SCRIPTS = ("EHSPlant", "HOSMCController", "PIOBCController", "PIController", "ForceReference",
+FMU_SCRIPTS = ("EHSPlant", "EHSPlantHF", "HOSMCController", "PIOBCController", "PIController", "ForceReference",
                "DisturbanceSource")
 
 #: Modules of the package that run inside the FMUs (no scipy, no matplotlib).
-FMU_RUNTIME_MODULES = ("__init__", "parameters", "integrators", "plant", "observers",
+FMU_RUNTIME_MODULES = ("__init__", "parameters", "integrators", "plant", "plant_hf", "observers",
                        "control", "backstepping", "pi_control", "reference", "disturbance", "fmu_adapter")
 
 #: Exponents of (kg, m, s, A) for every unit the FMUs use (1 V = 1 kg m2 s-3 A-1).
@@ -33,7 +33,7 @@ SI_UNITS = {
     "m2": (0, 2, 0, 0), "m3": (0, 3, 0, 0), "m3/(s.V)": (-1, 1, 2, 1), "kg": (1, 0, 0, 0),
     "N.s/m": (1, 0, -1, 0), "N/m": (1, 0, -2, 0), "s": (0, 0, 1, 0), "1/s": (0, 0, -1, 0),
     "rad/s": (0, 0, -1, 0), "N.s": (1, 1, -1, 0), "V/N": (0, 1, -1, -1), "V/(N.s)": (0, 1, -2, -1),
-    "1": (0, 0, 0, 0),
+    "1": (0, 0, 0, 0), "m3/(s.Pa)": (-1, 4, 1, 0),
 }
 
 

@@ -62,7 +62,8 @@ def _build_parser() -> argparse.ArgumentParser:
 
     compare = commands.add_parser("compare", help="co-simulate several SSP packages on one scenario, "
                                                   "print their metrics side by side")
-    compare.add_argument("ssps", type=Path, nargs="+", metavar="SSP", help="the .ssp packages")
+    compare.add_argument("ssps", nargs="+", metavar="SSP[@component.param=value,...]",
+                         help="the .ssp packages, each optionally with overrides of its own row")
     compare.add_argument("--scenario", help="scenario (resources/<scenario>/*.ssv) applied to every package")
     compare.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
                          metavar="COMPONENT.PARAM=VALUE", help="override a parameter in every package (repeatable)")
@@ -182,15 +183,16 @@ def _simulate(args) -> int:
 
 
 def _compare(args) -> int:
-    from .comparison import compare_systems, comparison_markdown, write_comparison
+    from .comparison import compare_systems, comparison_markdown, parse_system, write_comparison
     from .ssp import SspError
 
-    missing = [str(p) for p in args.ssps if not p.is_file()]
+    systems = [parse_system(text) for text in args.ssps]
+    missing = [str(p) for p, _ in systems if not p.is_file()]
     if missing:
         raise SspError(f"no such SSP file: {', '.join(missing)}")
     if args.stop is not None and args.stop <= args.window:
         raise ValueError(f"--stop {args.stop:g} must be after the window start {args.window:g} s")
-    rows = compare_systems(args.ssps, args.scenario, step=args.step, stop=args.stop,
+    rows = compare_systems(systems, args.scenario, step=args.step, stop=args.stop,
                            overrides=dict(args.assignments), window=args.window,
                            log=lambda m: print(m, file=sys.stderr))
     print(f"scenario {args.scenario or 'default'}" + (f", h = {args.step:g} s" if args.step else ""))

@@ -16,7 +16,7 @@ from .master import CoSimulation, CoSimulationError, ParameterError
 from .metrics import TrackingMetrics, tracking_metrics
 from .ssp import SspError, read_ssp
 
-__all__ = ["ComparisonRow", "compare_systems", "comparison_markdown", "write_comparison"]
+__all__ = ["ComparisonRow", "parse_system", "compare_systems", "comparison_markdown", "write_comparison"]
 
 COLUMNS = ("max_error", "rms_error", "time_into_1pct", "peak_vin", "total_variation_vin")
 
@@ -37,17 +37,34 @@ def _controller_name(ssp) -> str:
         return "?"
 
 
+def parse_system(text: str) -> tuple[Path, dict]:
+    """``PATH[@component.param=value,...]``: a package and the overrides of this one row."""
+    path, _, extra = text.partition("@")
+    overrides = {}
+    for item in filter(None, (part.strip() for part in extra.split(","))):
+        key, sep, value = item.partition("=")
+        if not sep or "." not in key or not value:
+            raise ValueError(f"{text!r}: expected PATH@component.param=value[,component.param=value...]")
+        overrides[key.strip()] = value.strip()
+    return Path(path), overrides
+
+
 def compare_systems(ssps, scenario: str | None = None, step: float | None = None, stop: float | None = None,
                     overrides: dict | None = None, window: float = 2.0, log=None) -> list[ComparisonRow]:
-    """Co-simulate every package of ``ssps`` and compute its metrics."""
+    """Co-simulate every package of ``ssps`` and compute its metrics.
+
+    An entry of ``ssps`` is a path or ``(path, overrides)``; its overrides apply after
+    the common ``overrides``, and the row's name shows them.
+    """
     rows = []
-    for ssp in ssps:
-        name = Path(ssp).name
+    for entry in ssps:
+        ssp, own = (entry, {}) if isinstance(entry, (str, Path)) else entry
+        name = Path(ssp).name + "".join(f" {k}={v}" for k, v in own.items())
         if log:
             log(f"co-simulating {name} ...")
         controller = _controller_name(ssp)
         try:
-            with CoSimulation(ssp, scenario, dict(overrides or {})) as cosim:
+            with CoSimulation(ssp, scenario, {**(overrides or {}), **own}) as cosim:
                 result = cosim.run(step=step, stop=stop)
         except (CoSimulationError, ParameterError, SspError, ValueError) as error:
             rows.append(ComparisonRow(name, controller, None, " ".join(str(error).split())))

@@ -24,9 +24,10 @@ from .backstepping import PIOBC
 from .control import HOSMC
 from .disturbance import disturbance_signal
 from .parameters import (ControllerParameters, DisturbanceParameters, PIOBCParameters, PIParameters,
-                         PlantParameters, ReferenceParameters)
+                         PlantHFParameters, PlantParameters, ReferenceParameters)
 from .pi_control import PIForceController
 from .plant import Plant
+from .plant_hf import PlantHF
 from .reference import reference_signal
 
 __all__ = ["cross_check_cases", "write_cross_check", "STOP_TIME", "STEP"]
@@ -85,6 +86,12 @@ def cross_check_cases(stop: float = STOP_TIME, h: float = STEP) -> dict:
         outputs.append(list(plant.outputs().values()))
     plant_inputs = np.column_stack([v_in, np.zeros(n + 1), np.zeros(n + 1)])
     cases["EHSPlant"] = (h, ("Vin", "d1", "d2"), plant_inputs, PLANT_OUTPUTS, np.array(outputs))
+    plant_hf = PlantHF(PlantHFParameters())
+    outputs = [list(plant_hf.outputs().values())]
+    for k in range(n):
+        plant_hf.advance(h, v_in[k])
+        outputs.append(list(plant_hf.outputs().values()))
+    cases["EHSPlantHF"] = (h, ("Vin", "d1", "d2"), plant_inputs, (*PLANT_OUTPUTS, "xv"), np.array(outputs))
 
     controllers = (
         ("HOSMCController", lambda: HOSMC(ControllerParameters()), ("Vin", "xhat1", "xhat2", "xhat3", "s"),

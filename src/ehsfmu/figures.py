@@ -15,7 +15,9 @@ own package (the HOSMC package's siblings ``<stem>_PIOBC.ssp`` and ``<stem>_PI.s
 - Fig. 7: observer error of F on the uncertain system (31) for several ε (Γ = 1000);
 - Figs. 8-9: responses and tracking errors on the uncertain system for several Γ (ε = 0.01);
 - saturated valve: Vin limited to ±10 V, the recovery; observer peaking from a wrong initial
-  estimate, with and without the limit.
+  estimate, with and without the limit;
+- realistic actuator: every controller on the higher-fidelity plant (``<stem>HF*.ssp``,
+  :mod:`ehsfmu.plant_hf`) against the paper's plant, fig3 scenario.
 
 The metrics of every run go in ``metrics.md`` (:func:`ehsfmu.metrics.markdown_table`).
 """
@@ -31,7 +33,7 @@ from .master import simulate_ssp
 from .metrics import markdown_table, tracking_metrics
 from .scenarios import scenario_parameters
 
-__all__ = ["write_figures", "baseline_packages", "BASELINES", "SIGN_SWITCHING", "EPS_SWEEP", "GAMMA_SWEEP",
+__all__ = ["write_figures", "baseline_packages", "hf_packages", "BASELINES", "SIGN_SWITCHING", "EPS_SWEEP", "GAMMA_SWEEP",
            "COMPENSATED"]
 
 #: The values of eps of Fig. 7 and of Gamma of Figs. 8-9 (the paper does not give them).
@@ -207,6 +209,7 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
     save(fig, "switching_linear_vs_sign.png")
 
     runs.update(_uncertain_and_saturated(plt, outdir, ssp, step, stop, label_h, save, log))
+    runs.update(_realistic_actuator(plt, ssp, step, stop, label_h, save, log, runs))
 
     table = outdir / "metrics.md"
     header = (f"Metrics (co-simulation h = {step:g} s, Gauss-Seidel, {stop:g} s; continuous solve "
@@ -216,6 +219,44 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
     table.write_text(header + markdown_table({name: _metrics(run) for name, run in runs.items()}))
     written.append(table)
     return written
+
+
+def hf_packages(ssp) -> dict[str, Path]:
+    """The packages of every controller on the higher-fidelity plant, beside ``ssp``: ``<stem>HF*.ssp``."""
+    ssp = Path(ssp)
+    packages = {"HOSMC": ssp.with_name(f"{ssp.stem}HF.ssp")}
+    packages.update({name: ssp.with_name(f"{ssp.stem}HF_{name}.ssp") for name in BASELINES})
+    missing = [str(p) for p in packages.values() if not p.is_file()]
+    if missing:
+        raise FileNotFoundError(f"higher-fidelity package(s) {', '.join(missing)} not found (build them with: "
+                                "python build_fmu.py)")
+    return packages
+
+
+def _realistic_actuator(plt, ssp, step, stop, label_h, save, log, paper_runs):
+    """Every controller on the higher-fidelity plant (fig3), against the paper's plant."""
+    runs = {}
+    for name, package in hf_packages(ssp).items():
+        log(f"co-simulating fig3 with {name} on the higher-fidelity plant ...")
+        runs[f"fig3 co-simulation, HF plant, {name}"] = _cosim(package, "fig3", step, stop)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    for index, name in enumerate(("HOSMC", *BASELINES)):
+        hf = runs[f"fig3 co-simulation, HF plant, {name}"]
+        paper = paper_runs["fig3 co-simulation" + ("" if name == "HOSMC" else f", {name}")]
+        colour = f"C{index}"
+        axes[0].plot(hf["time"], hf["F"], color=colour, lw=1, label=f"{name}, HF plant")
+        axes[1].plot(hf["time"], hf["r"] - hf["F"], color=colour, lw=1, label=f"{name}, HF plant")
+        axes[1].plot(paper["time"], paper["r"] - paper["F"], color=colour, lw=0.8, ls=":",
+                     label=f"{name}, paper's plant")
+        axes[2].plot(hf["time"], hf["Vin"], color=colour, lw=1, label=name)
+    axes[0].plot(hf["time"], hf["r"], "k--", lw=1, label="reference")
+    axes[0].set(ylabel="F [N]", title=f"fig3 scenario on the higher-fidelity plant (EHSPlantHF), {label_h}")
+    axes[1].set(ylabel="e = r - F [N]", ylim=(-150, 150))
+    axes[2].set(ylabel="Vin [V]", xlabel="t [s]")
+    for ax in axes:
+        ax.legend(fontsize=7, loc="upper right")
+    save(fig, "realistic_actuator.png")
+    return runs
 
 
 def _uncertain_and_saturated(plt, outdir, ssp, step, stop, label_h, save, log):

@@ -32,6 +32,7 @@ __all__ = [
     "DisturbanceParameters",
     "PIOBCParameters",
     "PIParameters",
+    "PlantHFParameters",
     "SWITCHING_LAWS",
     "OBSERVERS",
     "REFERENCE_MODES",
@@ -154,6 +155,65 @@ class PlantParameters:
             raise ValueError(f"L0 = {self.L0!r} is invalid: allowed range "
                              f"{low / self.actuator.ks:g} < L0 < {high / self.actuator.ks:g} m "
                              "(both chamber volumes positive)")
+
+
+@dataclass(frozen=True)
+class PlantHFParameters:
+    """The higher-fidelity actuator of :mod:`ehsfmu.plant_hf`: valve, supply, leakage, friction, end stops.
+
+    Valve defaults: a bandwidth of 100 Hz and a damping of 0.7, the order of the -90 degree
+    frequency and damping that data sheets of two-stage industrial servo valves give at
+    full supply pressure. Supply 210 bar, tank 1 bar (absolute pressures). Leakage: 0.1 l/min
+    at 100 bar across the piston. Coulomb friction 100 N (about 1 % of the force at 210 bar
+    on the rod side), smoothed over 1 mm/s. End stops 10 cm either side of L = 0.
+    """
+
+    actuator: ActuatorParameters = field(default_factory=ActuatorParameters)
+    Ps: float = _field(21e6, "Pa", "supply pressure (absolute)", low=0.0)
+    Pt: float = _field(1e5, "Pa", "tank pressure (absolute)", low=0.0, low_open=False)
+    valve_input_range: float = _field(10.0, "V", "valve voltage for full spool opening (input range)", low=0.0)
+    valve_dynamics: bool = _field(True, "", "second-order spool dynamics (off: infinite bandwidth)")
+    valve_bandwidth: float = _field(2.0 * math.pi * 100.0, "rad/s", "natural frequency of the spool", low=0.0)
+    valve_damping: float = _field(0.7, "1", "damping ratio of the spool", low=0.0)
+    linear_flow: bool = _field(False, "", "the paper's linear flow Q = K Vin instead of the orifice law")
+    laminar_pressure: float = _field(1e5, "Pa", "pressure drop below which the orifice flow turns laminar",
+                                     low=0.0)
+    leakage: float = _field(1.7e-13, "m3/(s.Pa)", "internal leakage coefficient across the piston",
+                            low=0.0, low_open=False)
+    coulomb_friction: float = _field(100.0, "N", "Coulomb friction force", low=0.0, low_open=False)
+    stribeck_velocity: float = _field(1e-3, "m/s", "velocity over which the Coulomb friction is smoothed",
+                                      low=0.0)
+    cavitation_pressure: float = _field(1e5, "Pa", "pressure scale over which the bulk modulus vanishes "
+                                        "towards zero absolute pressure", low=0.0)
+    relief_coefficient: float = _field(1e-10, "m3/(s.Pa)", "flow coefficient of the relief above Ps",
+                                       low=0.0, low_open=False)
+    L_min: float = _field(-0.1, "m", "end stop, retracted")
+    L_max: float = _field(0.1, "m", "end stop, extended")
+    stop_stiffness: float = _field(1e8, "N/m", "stiffness of the end stops", low=0.0)
+    stop_damping: float = _field(5e4, "N.s/m", "damping of the end stops", low=0.0, low_open=False)
+    L0: float = _field(0.0, "m", "initial rod displacement")
+    v0: float = _field(0.0, "m/s", "initial rod velocity")
+    start_at_rest: bool = _field(True, "", "start at the rest pressures (P1 A1 = P2 A2, P1 + P2 = Ps + Pt) "
+                                 "instead of P1_0, P2_0")
+    P1_0: float = _field(1e7, "Pa", "initial head-side pressure (absolute), when start_at_rest is off",
+                         low=0.0, low_open=False)
+    P2_0: float = _field(1e7, "Pa", "initial rod-side pressure (absolute), when start_at_rest is off",
+                         low=0.0, low_open=False)
+    max_step: float = _field(1e-4, "s", "largest internal RK4 step (sub-steps a longer communication step)",
+                             low=0.0)
+
+    def __post_init__(self):
+        validate(self)
+        a = self.actuator
+        if not self.Ps > self.Pt:
+            raise ValueError(f"Ps = {self.Ps!r} is invalid: allowed range > Pt = {self.Pt!r} Pa")
+        low, high = -a.V01 / a.A1, a.V02 / a.A2
+        if not low < self.L_min < self.L_max < high:
+            raise ValueError(f"L_min = {self.L_min!r}, L_max = {self.L_max!r} are invalid: allowed "
+                             f"{low:.6g} < L_min < L_max < {high:.6g} m (both chambers keep a volume)")
+        if not self.L_min <= self.L0 <= self.L_max:
+            raise ValueError(f"L0 = {self.L0!r} is invalid: allowed range L_min <= L0 <= L_max "
+                             f"({self.L_min:g} .. {self.L_max:g} m)")
 
 
 @dataclass(frozen=True)
