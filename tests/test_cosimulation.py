@@ -338,3 +338,11 @@ exit_process(0)
 """
     run = subprocess.run([sys.executable, "-X", "faulthandler", "-c", script], capture_output=True, text=True)
     assert run.returncode == 0 and "healthy" in run.stdout, run.stderr[-2000:]
+
+
+def test_running_fmus_leaves_sys_path_as_it_was(ssp):
+    # pythonfmu prepends the FMU's resources; left there, the FMU's embedded copy of ehsfmu would
+    # shadow the installed package for later imports (and for processes spawned from this one).
+    before = list(sys.path)
+    simulate_ssp(ssp, "fig3", stop=0.001)
+    assert sys.path == before

@@ -1,4 +1,4 @@
-"""Command line: ``ehsfmu build | simulate | compare | figures | convergence``.
+"""Command line: ``ehsfmu build | simulate | compare | sweep | figures | convergence``.
 
 Every user error (bad argument, unknown parameter, invalid value, missing or broken
 package, an FMU failing during the run) ends the program with exit status 2 (usage)
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -71,6 +72,23 @@ def _build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--stop", type=_positive, help="stop time [s] (default: each SSD's)")
     compare.add_argument("--window", type=_positive, default=2.0, help="start of the steady window [s] (default 2)")
     compare.add_argument("--output", type=Path, help="write the table too (.csv, else markdown)")
+
+    sweep = commands.add_parser("sweep", help="a parameter grid and/or Monte-Carlo study on worker processes")
+    sweep.add_argument("ssp", type=Path, help="the .ssp package")
+    sweep.add_argument("--scenario", help="scenario of the package to apply")
+    sweep.add_argument("--grid", action="append", default=[], metavar="COMPONENT.PARAM=V1,V2,...",
+                       help="values of one parameter (repeatable: the grid is their product)")
+    sweep.add_argument("--monte-carlo", type=int, default=0, metavar="N", help="perturbed samples per grid point")
+    sweep.add_argument("--perturb", action="append", default=[], metavar="COMPONENT.PARAM=P%",
+                       help="uniform relative perturbation of a parameter around its nominal value (repeatable)")
+    sweep.add_argument("--seed", type=int, default=0, help="seed of the Monte-Carlo draws (default 0)")
+    where = sweep.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://host:8786")
+    sweep.add_argument("--step", type=_positive, help="communication step [s] (default: the SSD's)")
+    sweep.add_argument("--stop", type=_positive, help="stop time [s] (default: the SSD's)")
+    sweep.add_argument("--output", type=Path, required=True, help="results table (.csv, or .parquet with pyarrow)")
+    sweep.add_argument("--plot", type=Path, help="PNG: heat map of a 2-D grid, or histograms of a Monte-Carlo study")
 
     figures = commands.add_parser("figures", help="write the paper's figures and the metrics table")
     figures.add_argument("--ssp", type=Path, default=DEFAULT_SSP, help=f"package (default: {DEFAULT_SSP})")
@@ -203,6 +221,38 @@ def _compare(args) -> int:
     return 0 if all(row.metrics is not None for row in rows) else 1
 
 
+def _sweep(args) -> int:
+    from .ssp import SspError
+    from .sweep import build_study, parse_grid, parse_perturbation, plot_study, run_study, write_rows
+
+    if not args.ssp.is_file():
+        raise SspError(f"{args.ssp}: no such SSP file")
+    if args.workers < 1:
+        raise ValueError(f"--workers {args.workers}: allowed range >= 1")
+    if args.monte_carlo < 0:
+        raise ValueError(f"--monte-carlo {args.monte_carlo}: allowed range >= 0")
+    grid = [parse_grid(text) for text in args.grid]
+    study = build_study(args.ssp, args.scenario, grid, args.monte_carlo,
+                        [parse_perturbation(text) for text in args.perturb], args.seed, args.step, args.stop)
+    finished = []
+    try:
+        rows = run_study(study, workers=args.workers, scheduler=args.scheduler, on_row=finished.append,
+                         progress_stream=sys.stderr)
+    except KeyboardInterrupt:
+        rows = sorted(finished, key=lambda r: r["run"])
+        write_rows(rows, args.output)
+        print(f"\nehsfmu sweep: interrupted: {len(rows)} of {len(study.runs)} runs finished, written to "
+              f"{args.output}", file=sys.stderr)
+        return 130
+    write_rows(rows, args.output)
+    failed = sum(r["status"] != "ok" for r in rows)
+    print(f"{len(rows)} runs, {failed} failed: {args.output}")
+    if args.plot is not None:
+        plot_study(rows, study, args.plot, [name for name, _ in grid], args.monte_carlo)
+        print(args.plot)
+    return 0
+
+
 def _figures(args) -> int:
     from .figures import write_figures
     from .ssp import SspError
@@ -232,7 +282,7 @@ def main(argv=None) -> int:
 
     args = _build_parser().parse_args(argv)
     try:
-        return {"build": _build, "simulate": _simulate, "compare": _compare, "figures": _figures,
+        return {"build": _build, "simulate": _simulate, "compare": _compare, "sweep": _sweep, "figures": _figures,
                 "convergence": _convergence}[args.command](args)
     except (SspError, ParameterError, CoSimulationError, FileNotFoundError, ValueError, ImportError) as error:
         message = " ".join(str(error).split())

@@ -281,7 +281,12 @@ class CoSimulation:
                     component.name, fmu, _log_for(component.name), inputs, outputs,
                     [variables[n].valueReference for n in inputs],
                     [variables[n].valueReference for n in outputs], row, first, start_out)
+                path_before = list(sys.path)
                 fmu.instantiate(loggingOn=True, callbacks=_shared_callbacks())
+                # pythonfmu puts the FMU's resources first on sys.path; left there, its embedded copy of
+                # ehsfmu would shadow the installed package for every later import in this process
+                # (and in processes spawned from it).
+                sys.path[:] = [entry for entry in sys.path if entry in path_before]
                 fmu.setupExperiment(startTime=t0, stopTime=t_end)
             for instance in instances.values():
                 instance.bind()

@@ -1,0 +1,324 @@
+r"""Parameter studies: grids and Monte-Carlo perturbations, run on a process pool or a dask cluster.
+
+A study is a list of runs, each a set of overrides ``{"component.param": value}`` applied
+to one SSP package and scenario through the same master as ``ehsfmu simulate``:
+
+- a grid is the Cartesian product of the values given per parameter;
+- a Monte-Carlo study draws, for each grid point, ``N`` samples of the perturbed
+  parameters, each uniform in :math:`[(1 - p)\,x_0, (1 + p)\,x_0]` around its nominal value
+  :math:`x_0` (the scenario's value, else the FMU's start value), from one
+  ``numpy.random.Generator`` seeded with ``seed``, drawn in the parent before any run, so
+  the same seed gives the same table whatever executes it.
+
+Each run gives one row: its parameters, the metrics of :mod:`ehsfmu.metrics` (max |e| and
+RMS e after 2 s, time into ±1 %, peak |Vin|, total variation of Vin) and a status
+(``ok``, or ``failed`` with the error). A failed or diverged run is a row, never the end
+of the study.
+
+Executors. pythonfmu FMUs live per process, so runs go to worker processes: a local pool
+(``fork`` start method: workers end with ``os._exit`` and skip the FMU binary's teardown)
+or the workers of a dask.distributed scheduler, to which the package travels as bytes
+with each task. Dask workers must run one task at a time (``--nthreads 1``): the FMUs
+of one process are not thread-safe.
+"""
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import os
+import tempfile
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Study", "parse_grid", "parse_perturbation", "build_study", "run_one", "run_study", "plot_study",
+           "write_rows", "METRIC_COLUMNS"]
+
+METRIC_COLUMNS = ("max_error", "rms_error", "time_into_1pct", "peak_vin", "total_variation_vin")
+
+
+@dataclass
+class Study:
+    """The runs of a study: package, scenario, step, stop and one override dict per run."""
+
+    ssp: Path
+    scenario: str | None
+    runs: list[dict]
+    step: float | None = None
+    stop: float | None = None
+    parameters: list[str] = field(default_factory=list)
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"{what}: {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{what}: {text!r} is not finite")
+    return value
+
+
+def parse_grid(text: str) -> tuple[str, list[float]]:
+    """``component.param=v1,v2,...`` → name and values."""
+    name, sep, values = text.partition("=")
+    name = name.strip()
+    if not sep or "." not in name or not values.strip():
+        raise ValueError(f"--grid {text!r}: expected component.param=value1,value2,...")
+    return name, [_number(v.strip(), f"--grid {name}") for v in values.split(",") if v.strip()]
+
+
+def parse_perturbation(text: str) -> tuple[str, float]:
+    """``component.param=20%`` (or ``=0.2``) → name and relative half-width."""
+    name, sep, value = text.partition("=")
+    name, value = name.strip(), value.strip()
+    if not sep or "." not in name or not value:
+        raise ValueError(f"--perturb {text!r}: expected component.param=20%")
+    fraction = _number(value[:-1], f"--perturb {name}") / 100.0 if value.endswith("%") else \
+        _number(value, f"--perturb {name}")
+    if not 0.0 < fraction < 1.0:
+        raise ValueError(f"--perturb {name}={value}: allowed range 0 < p < 100 %")
+    return name, fraction
+
+
+def _nominal_values(ssp, scenario, names) -> dict[str, float]:
+    from .master import CoSimulation
+
+    with CoSimulation(ssp, scenario) as cosim:
+        values = {}
+        for name in names:
+            component, _, variable = name.partition(".")
+            try:
+                description = cosim._model_descriptions[component][2]
+            except KeyError:
+                raise ValueError(f"--perturb {name}: no component {component!r}") from None
+            if variable not in description:
+                raise ValueError(f"--perturb {name}: {component} has no parameter {variable!r}")
+            bound = cosim._assignments[component].get(variable)
+            start = bound[1] if bound is not None else description[variable].start
+            values[name] = float(start)
+    return values
+
+
+def build_study(ssp, scenario=None, grid=(), monte_carlo: int = 0, perturbations=(), seed: int = 0,
+                step=None, stop=None) -> Study:
+    """The runs of a grid (``[(name, values)]``) times ``monte_carlo`` perturbed samples."""
+    grid = list(grid)
+    names = [name for name, _ in grid]
+    points = [dict(zip(names, combination)) for combination in itertools.product(*(v for _, v in grid))] or [{}]
+    perturbations = list(perturbations)
+    if perturbations and monte_carlo < 1:
+        raise ValueError("--perturb needs --monte-carlo N with N >= 1")
+    runs = []
+    if monte_carlo:
+        nominal = _nominal_values(ssp, scenario, [name for name, _ in perturbations])
+        generator = np.random.default_rng(seed)
+        for point in points:
+            for _ in range(monte_carlo):
+                run = dict(point)
+                for name, fraction in perturbations:
+                    run[name] = float(nominal[name] * generator.uniform(1.0 - fraction, 1.0 + fraction))
+                runs.append(run)
+    else:
+        runs = points
+    return Study(Path(ssp), scenario, runs, step, stop, names + [name for name, _ in perturbations])
+
+
+def run_one(ssp: str, scenario, overrides: dict, step, stop, package: bytes | None = None) -> dict:
+    """Co-simulate one run and return its metrics and status (never raises for a failed run)."""
+    from .master import CoSimulation, CoSimulationError, ParameterError
+    from .metrics import tracking_metrics
+    from .ssp import SspError
+
+    cleanup = None
+    if package is not None:
+        handle, name = tempfile.mkstemp(suffix=".ssp", prefix="ehsfmu_sweep_")
+        with os.fdopen(handle, "wb") as target:
+            target.write(package)
+        ssp, cleanup = name, name
+    try:
+        with CoSimulation(ssp, scenario, dict(overrides)) as cosim:
+            result = cosim.run(step=step, stop=stop)
+        metrics = tracking_metrics(result["time"], result["reference.F_ref"], result["plant.F"],
+                                   result["controller.Vin"])
+        if not math.isfinite(metrics.max_error):
+            return {**{c: math.nan for c in METRIC_COLUMNS}, "status": "failed", "error": "non-finite force"}
+        return {**{c: getattr(metrics, c) for c in METRIC_COLUMNS}, "status": "ok", "error": ""}
+    except (CoSimulationError, ParameterError, SspError, ValueError, ArithmeticError) as error:
+        return {**{c: math.nan for c in METRIC_COLUMNS}, "status": "failed", "error": " ".join(str(error).split())}
+    finally:
+        if cleanup:
+            os.unlink(cleanup)
+
+
+def _row(index: int, overrides: dict, outcome: dict, names) -> dict:
+    return {"run": index, **{n: overrides.get(n, "") for n in names}, **outcome}
+
+
+class _Progress:
+    """One line on stderr: done/total, elapsed, estimated time left."""
+
+    def __init__(self, total: int, stream):
+        self.total, self.stream, self.start, self.done = total, stream, time.monotonic(), 0
+
+    def update(self, done: int) -> None:
+        self.done = done
+        if self.stream is None:
+            return
+        elapsed = time.monotonic() - self.start
+        eta = elapsed / done * (self.total - done) if done else math.nan
+        width = 30
+        filled = int(width * done / self.total) if self.total else width
+        eta_text = "?" if math.isnan(eta) else f"{eta:.0f} s"
+        self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{self.total} runs, "
+                          f"{elapsed:.0f} s elapsed, ETA {eta_text}   ")
+        self.stream.flush()
+        if done == self.total:
+            self.stream.write("\n")
+
+
+def _fork_pool(workers: int):
+    import multiprocessing
+
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
+
+
+def run_study(study: Study, workers: int = 1, scheduler: str | None = None, on_row=None,
+              progress_stream=None) -> list[dict]:
+    """Run every run of ``study``; rows in run order. ``on_row(row)`` is called as each finishes.
+
+    On KeyboardInterrupt the pending runs are cancelled, the workers stopped, and the
+    exception propagates after the finished rows were reported through ``on_row``.
+    """
+    names = study.parameters
+    rows: dict[int, dict] = {}
+    progress = _Progress(len(study.runs), progress_stream)
+    progress.update(0)
+
+    def finish(index, outcome):
+        row = _row(index, study.runs[index], outcome, names)
+        rows[index] = row
+        if on_row:
+            on_row(row)
+        progress.update(len(rows))
+
+    if scheduler:
+        _run_on_dask(study, scheduler, finish)
+    else:
+        pool = _fork_pool(workers)
+        futures = {pool.submit(run_one, str(study.ssp), study.scenario, overrides, study.step, study.stop): i
+                   for i, overrides in enumerate(study.runs)}
+        try:
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    finish(futures[future], _outcome(future))
+        except KeyboardInterrupt:
+            workers = list((getattr(pool, "_processes", None) or {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for process in workers:
+                process.terminate()
+            raise
+        pool.shutdown(wait=True)
+    return [rows[i] for i in sorted(rows)]
+
+
+def _outcome(future) -> dict:
+    try:
+        return future.result()
+    except Exception as error:  # a worker that died (for example killed) is a failed run, not the end
+        return {**{c: math.nan for c in METRIC_COLUMNS}, "status": "failed",
+                "error": f"worker failed: {type(error).__name__}: {error}"}
+
+
+def _run_on_dask(study: Study, scheduler, finish) -> None:
+    from distributed import Client, as_completed
+
+    package = study.ssp.read_bytes()
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        shared = client.scatter(package, broadcast=True)
+        futures = {client.submit(run_one, study.ssp.name, study.scenario, overrides, study.step, study.stop,
+                                 shared, pure=False, key=f"ehsfmu-run-{i}-{os.getpid()}"): i
+                   for i, overrides in enumerate(study.runs)}
+        try:
+            for future in as_completed(futures):
+                try:
+                    outcome = future.result()
+                except Exception as error:
+                    outcome = {**{c: math.nan for c in METRIC_COLUMNS}, "status": "failed",
+                               "error": f"worker failed: {type(error).__name__}: {error}"}
+                finish(futures[future], outcome)
+        except KeyboardInterrupt:
+            client.cancel(list(futures))
+            raise
+    finally:
+        if not isinstance(scheduler, Client):
+            client.close()
+
+
+def write_rows(rows: list[dict], path: Path) -> None:
+    """Write rows as CSV, or as Parquet when ``path`` ends in ``.parquet`` (needs pyarrow)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix.lower() == ".parquet":
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise ValueError(f"{path}: writing Parquet needs pyarrow (pip install pyarrow), or use .csv") from None
+        pq.write_table(pa.Table.from_pylist(rows), path)
+        return
+    if not rows:
+        path.write_text("")
+        return
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def plot_study(rows: list[dict], study: Study, path: Path, grid_names=(), monte_carlo: int = 0) -> None:
+    """A heat map of max |e| for a 2-D grid; histograms of the metrics for a Monte-Carlo study."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if r["status"] == "ok"]
+    if monte_carlo:
+        fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
+        for ax, column, label in zip(axes, ("max_error", "time_into_1pct", "peak_vin"),
+                                     ("max |e| after 2 s [N]", "time into ±1 % [s]", "peak |Vin| [V]")):
+            values = [r[column] for r in ok if math.isfinite(r[column])]
+            ax.hist(values, bins=max(5, int(math.sqrt(max(len(values), 1)))))
+            ax.set(xlabel=label, ylabel="runs")
+        fig.suptitle(f"{study.ssp.name}, {len(rows)} runs, {len(rows) - len(ok)} failed")
+    elif len(grid_names) == 2:
+        xs = sorted({r[grid_names[0]] for r in rows})
+        ys = sorted({r[grid_names[1]] for r in rows})
+        table = np.full((len(ys), len(xs)), np.nan)
+        for r in ok:
+            table[ys.index(r[grid_names[1]]), xs.index(r[grid_names[0]])] = r["max_error"]
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        image = ax.imshow(np.log10(table), origin="lower", aspect="auto", cmap="viridis")
+        ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
+        ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys])
+        ax.set(xlabel=grid_names[0], ylabel=grid_names[1], title=f"{study.ssp.name}: log10 max |e| after 2 s [N]")
+        for (j, i), value in np.ndenumerate(table):
+            ax.text(i, j, "failed" if np.isnan(value) else f"{value:.3g}", ha="center", va="center", color="w",
+                    fontsize=8)
+        fig.colorbar(image, ax=ax)
+    else:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        ax.plot([r["run"] for r in ok], [r["max_error"] for r in ok], "o")
+        ax.set(xlabel="run", ylabel="max |e| after 2 s [N]", yscale="log", title=study.ssp.name)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,137 @@
+"""Parameter studies: study construction (tier 1), runs on a process pool and a dask cluster (tier 3)."""
+from __future__ import annotations
+
+import csv
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from ehsfmu.master import simulate_ssp
+from ehsfmu.metrics import tracking_metrics
+from ehsfmu.sweep import METRIC_COLUMNS, build_study, parse_grid, parse_perturbation, run_study
+
+STOP = 2.1
+
+
+def test_grid_and_perturbation_parsing():
+    assert parse_grid("controller.eps=0.005, 0.01") == ("controller.eps", [0.005, 0.01])
+    assert parse_perturbation("plant.ks=20%") == ("plant.ks", pytest.approx(0.2))
+    assert parse_perturbation("plant.m=0.3") == ("plant.m", 0.3)
+    for bad, message in (("eps=1,2", "expected component.param"), ("controller.eps=a", "not a number"),
+                         ("controller.eps=nan", "not finite")):
+        with pytest.raises(ValueError, match=message):
+            parse_grid(bad)
+    with pytest.raises(ValueError, match="allowed range 0 < p < 100 %"):
+        parse_perturbation("plant.ks=150%")
+
+
+def _rows_equal(first, second):
+    assert len(first) == len(second)
+    for a, b in zip(first, second):
+        assert a.keys() == b.keys()
+        for key in a:
+            if isinstance(a[key], float) and math.isnan(a[key]):
+                assert isinstance(b[key], float) and math.isnan(b[key]), key
+            else:
+                assert a[key] == b[key], key
+
+
+@pytest.mark.fmu
+def test_a_grid_is_the_product_of_its_values(ssp):
+    study = build_study(ssp, "fig3", [parse_grid("controller.eps=0.005,0.01,0.02"), parse_grid("controller.a=5,10")])
+    assert len(study.runs) == 6 and study.parameters == ["controller.eps", "controller.a"]
+    assert study.runs[1] == {"controller.eps": 0.005, "controller.a": 10.0}
+
+
+@pytest.mark.fmu
+def test_monte_carlo_draws_are_reproducible_and_within_the_band(ssp):
+    perturb = [parse_perturbation("plant.ks=20%"), parse_perturbation("plant.beta_e=30%")]
+    first = build_study(ssp, "fig3", [], 50, perturb, seed=7)
+    again = build_study(ssp, "fig3", [], 50, perturb, seed=7)
+    other = build_study(ssp, "fig3", [], 50, perturb, seed=8)
+    assert first.runs == again.runs != other.runs
+    ks = np.array([r["plant.ks"] for r in first.runs])
+    assert np.all((0.8 * 1.206e5 <= ks) & (ks <= 1.2 * 1.206e5)) and ks.std() > 0.05 * 1.206e5
+    with pytest.raises(ValueError, match="no parameter 'kss'"):
+        build_study(ssp, "fig3", [], 2, [parse_perturbation("plant.kss=20%")])
+
+
+@pytest.fixture(scope="module")
+def pool_rows(ssp):
+    study = build_study(ssp, "fig3", [parse_grid("controller.eps=0.01,-1"), parse_grid("controller.Gamma=300,1000")],
+                        stop=STOP)
+    return study, run_study(study, workers=2)
+
+
+@pytest.mark.fmu
+def test_the_pool_runs_every_run_and_a_failed_run_is_a_row(ssp, pool_rows):
+    study, rows = pool_rows
+    assert [r["run"] for r in rows] == [0, 1, 2, 3]
+    assert [r["status"] for r in rows] == ["ok", "ok", "failed", "failed"]
+    assert "eps = -1.0 is invalid" in rows[2]["error"] and all(math.isnan(rows[2][c]) for c in METRIC_COLUMNS)
+    direct = simulate_ssp(ssp, "fig3", parameters=study.runs[1], stop=STOP)
+    metrics = tracking_metrics(direct["time"], direct["reference.F_ref"], direct["plant.F"], direct["controller.Vin"])
+    assert rows[1]["max_error"] == metrics.max_error and rows[1]["peak_vin"] == metrics.peak_vin
+
+
+@pytest.mark.fmu
+def test_a_dask_local_cluster_gives_the_pool_s_table(pool_rows):
+    distributed = pytest.importorskip("distributed")
+    study, rows = pool_rows
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            assert len(client.scheduler_info()["workers"]) == 2
+            on_dask = run_study(study, scheduler=client)
+    _rows_equal(on_dask, rows)
+
+
+def _cli(*args, **kwargs):
+    return subprocess.run([sys.executable, "-m", "ehsfmu.cli", *map(str, args)], capture_output=True, text=True,
+                          **kwargs)
+
+
+@pytest.mark.fmu
+def test_cli_monte_carlo_writes_the_table_and_the_histograms(ssp, tmp_path):
+    table, plot = tmp_path / "mc.csv", tmp_path / "mc.png"
+    run = _cli("sweep", ssp, "--scenario", "fig3", "--monte-carlo", "3", "--perturb", "plant.ks=20%",
+               "--seed", "3", "--stop", STOP, "--workers", "2", "--output", table, "--plot", plot)
+    assert run.returncode == 0, run.stderr
+    with open(table) as handle:
+        rows = list(csv.DictReader(handle))
+    assert [r["status"] for r in rows] == ["ok"] * 3
+    assert len({r["plant.ks"] for r in rows}) == 3
+    assert plot.read_bytes()[:4] == b"\x89PNG"
+    assert "3/3 runs" in run.stderr and "ETA" in run.stderr
+
+
+@pytest.mark.fmu
+def test_cli_sweep_bad_arguments_are_one_line(ssp, tmp_path):
+    run = _cli("sweep", ssp, "--grid", "controller.eps", "--output", tmp_path / "x.csv")
+    assert run.returncode == 1 and run.stderr.strip().count("\n") == 0 and "expected component.param" in run.stderr
+    run = _cli("sweep", ssp, "--perturb", "plant.ks=20%", "--output", tmp_path / "x.csv")
+    assert run.returncode == 1 and "--perturb needs --monte-carlo" in run.stderr
+
+
+@pytest.mark.fmu
+def test_ctrl_c_stops_the_sweep_and_keeps_the_finished_rows(ssp, tmp_path):
+    table = tmp_path / "partial.csv"
+    process = subprocess.Popen([sys.executable, "-m", "ehsfmu.cli", "sweep", str(ssp), "--scenario", "fig3",
+                                "--grid", "controller.Gamma=300,400,500,600,700,800,900,1000", "--stop", "5",
+                                "--workers", "1", "--output", str(table)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen = ""
+    deadline = time.monotonic() + 300
+    while "1/8 runs" not in seen and time.monotonic() < deadline:
+        seen += process.stderr.read(1)
+    process.send_signal(signal.SIGINT)
+    _, rest = process.communicate(timeout=120)
+    assert process.returncode == 130, seen + rest
+    assert "interrupted" in rest
+    with open(table) as handle:
+        rows = list(csv.DictReader(handle))
+    assert 1 <= len(rows) < 8 and all(r["status"] == "ok" for r in rows)
