@@ -29,7 +29,7 @@ import numpy as np
 
 from .continuous import simulate_closed_loop
 from .disturbance import disturbance_signal
-from .master import simulate_ssp
+from .master import CoSimulationError, simulate_ssp
 from .metrics import markdown_table, tracking_metrics
 from .scenarios import scenario_parameters
 
@@ -233,26 +233,45 @@ def hf_packages(ssp) -> dict[str, Path]:
     return packages
 
 
+def _as_run(result):
+    names = result.dtype.names
+    return {"time": result["time"], "r": result["reference.F_ref"], "F": result["plant.F"],
+            "Vin": result["controller.Vin"],
+            "Fhat": result["controller.xhat1"] if "controller.xhat1" in names else np.full(len(result), np.nan)}
+
+
 def _realistic_actuator(plt, ssp, step, stop, label_h, save, log, paper_runs):
-    """Every controller on the higher-fidelity plant (fig3), against the paper's plant."""
-    runs = {}
+    """Every controller on the higher-fidelity plant (fig3), against the paper's plant.
+
+    A controller that fails on it (the reconstructed PIOBC does) is drawn up to its failure
+    and left out of the metrics table.
+    """
+    runs, drawn = {}, {}
     for name, package in hf_packages(ssp).items():
         log(f"co-simulating fig3 with {name} on the higher-fidelity plant ...")
-        runs[f"fig3 co-simulation, HF plant, {name}"] = _cosim(package, "fig3", step, stop)
+        try:
+            result = simulate_ssp(package, scenario="fig3", step=step, stop=stop)
+        except CoSimulationError as error:
+            log(f"  {name} failed on the higher-fidelity plant: {error}")
+            drawn[name] = (_as_run(error.result), f"{name}, HF plant: failed at t = {error.time:.3g} s")
+            continue
+        runs[f"fig3 co-simulation, HF plant, {name}"] = _as_run(result)
+        drawn[name] = (runs[f"fig3 co-simulation, HF plant, {name}"], f"{name}, HF plant")
     fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
     for index, name in enumerate(("HOSMC", *BASELINES)):
-        hf = runs[f"fig3 co-simulation, HF plant, {name}"]
+        hf, label = drawn[name]
         paper = paper_runs["fig3 co-simulation" + ("" if name == "HOSMC" else f", {name}")]
         colour = f"C{index}"
-        axes[0].plot(hf["time"], hf["F"], color=colour, lw=1, label=f"{name}, HF plant")
-        axes[1].plot(hf["time"], hf["r"] - hf["F"], color=colour, lw=1, label=f"{name}, HF plant")
+        axes[0].plot(hf["time"], hf["F"], color=colour, lw=1, label=label)
+        axes[1].plot(hf["time"], hf["r"] - hf["F"], color=colour, lw=1, label=label)
         axes[1].plot(paper["time"], paper["r"] - paper["F"], color=colour, lw=0.8, ls=":",
                      label=f"{name}, paper's plant")
         axes[2].plot(hf["time"], hf["Vin"], color=colour, lw=1, label=name)
-    axes[0].plot(hf["time"], hf["r"], "k--", lw=1, label="reference")
+    reference = drawn["HOSMC"][0]
+    axes[0].plot(reference["time"], reference["r"], "k--", lw=1, label="reference")
     axes[0].set(ylabel="F [N]", title=f"fig3 scenario on the higher-fidelity plant (EHSPlantHF), {label_h}")
     axes[1].set(ylabel="e = r - F [N]", ylim=(-150, 150))
-    axes[2].set(ylabel="Vin [V]", xlabel="t [s]")
+    axes[2].set(ylabel="Vin [V]", xlabel="t [s]", ylim=(-30, 30))
     for ax in axes:
         ax.legend(fontsize=7, loc="upper right")
     save(fig, "realistic_actuator.png")
