@@ -4,7 +4,8 @@ Run ``python benchmarks/bench_sweep.py [--skip-speedup] [--skip-monte-carlo] [--
 project folder after ``python build_fmu.py``. Prints, from one run on one machine:
 
 1. a 16-run grid (controller.eps x controller.Gamma, fig3, 5 s) on 1 and on 2 worker
-   processes: wall times and the speed-up (ratio of the two, measured in one run);
+   processes: wall times and the speed-up (ratio of the two, measured in one run), beside the
+   machine's own ceiling: the same ratio for a pure-Python loop on 1 and 2 processes;
 2. the Monte-Carlo study of the README: HOSMC, PIOBC and PI on fig3 (5 s) with ks, beta_e, m
    and c drawn uniformly within +-20 % (seed 1, N runs each, the same draws for the three):
    the fraction of runs whose max |e| after 2 s stays within 1 % of the smallest reference
@@ -30,6 +31,27 @@ STOP = 5.0
 PACKAGES = {"HOSMC": "EHSForceControl", "PIOBC": "EHSForceControl_PIOBC", "PI": "EHSForceControl_PI"}
 
 
+def _burn(n):
+    total = 0.0
+    for i in range(n):
+        total += i * 0.5
+    return total
+
+
+def machine_ceiling(n=20_000_000, tasks=4) -> float:
+    import multiprocessing
+
+    start = time.perf_counter()
+    for _ in range(tasks):
+        _burn(n)
+    one = time.perf_counter() - start
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        start = time.perf_counter()
+        pool.map(_burn, [n] * tasks)
+        two = time.perf_counter() - start
+    return one / two
+
+
 def speedup():
     ssp = ROOT / "ssp" / "EHSForceControl.ssp"
     grid = [parse_grid("controller.eps=0.005,0.01,0.02,0.05"), parse_grid("controller.Gamma=100,300,1000,3000")]
@@ -42,6 +64,7 @@ def speedup():
         print(f"{len(rows)} runs on {workers} worker(s): {times[workers]:.1f} s "
               f"({sum(r['status'] == 'ok' for r in rows)} ok)", flush=True)
     print(f"speed-up of 2 workers over 1: {times[1] / times[2]:.2f}")
+    print(f"the machine's own ceiling (pure-Python loop, 2 processes over 1): {machine_ceiling():.2f}")
 
 
 def monte_carlo(runs: int):
