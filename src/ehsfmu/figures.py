@@ -59,8 +59,8 @@ def _pyplot():
     return plt
 
 
-def _cosim(ssp, scenario, step, stop, parameters=None):
-    result = simulate_ssp(ssp, scenario=scenario, parameters=parameters, step=step, stop=stop)
+def _as_run(result):
+    """The signals the figures use, from a master result (NaN where a controller has no such output)."""
     names = result.dtype.names
 
     def column(name):
@@ -69,6 +69,10 @@ def _cosim(ssp, scenario, step, stop, parameters=None):
     return {"time": result["time"], "r": result["reference.F_ref"], "F": result["plant.F"],
             "Fhat": column("controller.xhat1"), "Vin": result["controller.Vin"],
             "dF": result["plant.dF"], "dFhat": column("controller.xhat2"), "s": column("controller.s")}
+
+
+def _cosim(ssp, scenario, step, stop, parameters=None):
+    return _as_run(simulate_ssp(ssp, scenario=scenario, parameters=parameters, step=step, stop=stop))
 
 
 def _continuous(ssp, scenario, stop, step, parameters=None):
@@ -231,13 +235,6 @@ def hf_packages(ssp) -> dict[str, Path]:
         raise FileNotFoundError(f"higher-fidelity package(s) {', '.join(missing)} not found (build them with: "
                                 "python build_fmu.py)")
     return packages
-
-
-def _as_run(result):
-    names = result.dtype.names
-    return {"time": result["time"], "r": result["reference.F_ref"], "F": result["plant.F"],
-            "Vin": result["controller.Vin"],
-            "Fhat": result["controller.xhat1"] if "controller.xhat1" in names else np.full(len(result), np.nan)}
 
 
 def _realistic_actuator(plt, ssp, step, stop, label_h, save, log, paper_runs):
