@@ -103,6 +103,14 @@ def test_on_fig6_neither_reaches_1_percent_at_this_step_and_hosmc_reaches_5_perc
     assert np.isnan(into_5_percent(piobc)) or into_5_percent(piobc) > into_5_percent(hosmc)
 
 
+def test_on_fig6_at_a_quarter_of_the_step_hosmc_reaches_1_percent_and_piobc_does_not(built):
+    results = {kind: simulate_ssp(built / "ssp" / f"{PACKAGES[kind]}.ssp", "fig6", step=2.5e-5, stop=4.0)
+               for kind in ("HOSMC", "PIOBC")}
+    hosmc, piobc = _metrics(results["HOSMC"]), _metrics(results["PIOBC"])
+    assert hosmc.time_into_1pct < 1.0
+    assert np.isnan(piobc.time_into_1pct) or piobc.time_into_1pct > hosmc.time_into_1pct
+
+
 def test_piobc_default_time_unit_gives_the_peak_voltage_of_hosmc(runs):
     hosmc, piobc = _metrics(runs[("HOSMC", "fig3")]), _metrics(runs[("PIOBC", "fig3")])
     assert piobc.peak_vin == pytest.approx(hosmc.peak_vin, rel=0.05)
