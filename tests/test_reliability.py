@@ -9,7 +9,7 @@ import zipfile
 import numpy as np
 import pytest
 from conftest import load_adapter
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from ehsfmu.integrators import rk4_advance
@@ -252,6 +252,9 @@ actuators = st.builds(ActuatorParameters, **{n: _scaled(n) for n in
 @given(p=actuators, fraction=st.floats(-0.95, 0.95), rate=st.floats(-2e4, 2e4),
        fh=st.floats(-2e4, 2e4), v_in=st.floats(-30, 30), d1=st.floats(-50, 50), d2=st.floats(-500, 500))
 def test_random_valid_states_give_finite_derivatives_and_both_models_agree(p, fraction, rate, fh, v_in, d1, d2):
+    # Both forms switch the valve flows on the sign of the rate; a subnormal rate whose velocity
+    # rate/ks underflows to zero switches one form and not the other.
+    assume((rate < 0.0) == (rate / p.ks < 0.0))
     low, high = p.force_limits
     force = fraction * (high if fraction > 0 else -low)
     x = (force, rate, fh)

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -79,10 +80,24 @@ def test_the_pool_runs_every_run_and_a_failed_run_is_a_row(ssp, pool_rows):
     assert rows[1]["max_error"] == metrics.max_error and rows[1]["peak_vin"] == metrics.peak_vin
 
 
+def _without_fmu_resources(entries):
+    """sys.path without the folders of FMUs that other tests loaded in this process.
+
+    pythonfmu prepends an FMU's resources (which hold its copy of ehsfmu) to sys.path when an
+    importer other than the project's master instantiates it; dask's spawned workers inherit
+    sys.path and would import that copy instead of the installed package.
+    """
+    import ehsfmu
+
+    package_root = Path(ehsfmu.__file__).resolve().parents[1]
+    return [e for e in entries if not (Path(e or ".") / "ehsfmu").is_dir() or Path(e or ".").resolve() == package_root]
+
+
 @pytest.mark.fmu
-def test_a_dask_local_cluster_gives_the_pool_s_table(pool_rows):
+def test_a_dask_local_cluster_gives_the_pool_s_table(pool_rows, monkeypatch):
     distributed = pytest.importorskip("distributed")
     study, rows = pool_rows
+    monkeypatch.setattr(sys, "path", _without_fmu_resources(sys.path))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         with distributed.Client(cluster) as client:
             assert len(client.scheduler_info()["workers"]) == 2
@@ -123,7 +138,9 @@ def test_ctrl_c_stops_the_sweep_and_keeps_the_finished_rows(ssp, tmp_path):
     process = subprocess.Popen([sys.executable, "-m", "ehsfmu.cli", "sweep", str(ssp), "--scenario", "fig3",
                                 "--grid", "controller.Gamma=300,400,500,600,700,800,900,1000", "--stop", "5",
                                 "--workers", "1", "--output", str(table)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               # as from a terminal: a background job inherits SIGINT ignored
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen = ""
     deadline = time.monotonic() + 300
     while "1/8 runs" not in seen and time.monotonic() < deadline:
