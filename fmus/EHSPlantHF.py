@@ -5,7 +5,7 @@ absolute pressures here) plus the spool position xv.
 """
 from pythonfmu import Fmi2Slave
 
-from ehsfmu.fmu_adapter import FmuVariables
+from ehsfmu.fmu_adapter import SteppedPlant
 from ehsfmu.parameters import PlantHFParameters
 from ehsfmu.plant_hf import PlantHF
 
@@ -21,42 +21,14 @@ class EHSPlantHF(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.variables = FmuVariables(self)
-        self.variables.signal("Vin", "input", "V", "valve voltage")
-        self.variables.signal("d1", "input", "N/s2", "mismatched disturbance on d2F/dt2, eq. (31)")
-        self.variables.signal("d2", "input", "N/s", "matched disturbance on dFh/dt, eq. (31)")
-        for name, unit, description in OUTPUTS:
-            self.variables.signal(name, "output", unit, description)
-        self.variables.parameters(PlantHFParameters())
-        self.variables.install_accessors()
-        self.model = None
-        self.variables.install_state(self, ("model",))
+        self.plant = SteppedPlant(self, PlantHFParameters, PlantHF, OUTPUTS)
+        self.variables = self.plant.variables
 
     def setup_experiment(self, start_time, stop_time, tolerance):
-        self.variables.time = start_time
+        self.plant.setup(start_time)
 
     def exit_initialization_mode(self):
-        try:
-            self.model = PlantHF(self.variables.build(PlantHFParameters))
-        except ValueError as error:
-            self.variables.fail(error)
-            return
-        self._publish()
+        self.plant.initialize()
 
     def do_step(self, current_time, step_size):
-        if self.model is None:
-            return self.variables.refuse_step()
-        if not self.variables.begin_step(current_time, step_size):
-            return False
-        try:
-            self.model.advance(step_size, self.Vin, self.d1, self.d2)
-        except Exception as error:  # no exception may reach pythonfmu (see ehsfmu.fmu_adapter)
-            self.variables.fail(error)
-            return False
-        self._publish()
-        self.variables.end_step(current_time, step_size)
-        return True
-
-    def _publish(self):
-        for name, value in self.model.outputs().items():
-            setattr(self, name, value)
+        return self.plant.step(current_time, step_size)

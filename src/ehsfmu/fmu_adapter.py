@@ -22,7 +22,8 @@ from pythonfmu.enums import Fmi2Status
 
 from .parameters import describe_range
 
-__all__ = ["FmuVariables", "TimeSignal", "SampledController", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUT"]
+__all__ = ["FmuVariables", "TimeSignal", "SampledController", "SteppedPlant", "CONTROLLER_INPUTS",
+           "CONTROLLER_OUTPUT", "PLANT_INPUTS"]
 
 
 class FmuVariables:
@@ -340,3 +341,60 @@ class SampledController:
         slave.Vin = self.model.sample(slave.F_meas, (slave.F_ref, slave.dF_ref, slave.d2F_ref, slave.d3F_ref))
         for name, value in zip(self.names, self.publish(self.model)):
             setattr(slave, name, value)
+
+
+#: The inputs every plant of the project has (the swappable interface).
+PLANT_INPUTS = (("Vin", "V", "valve voltage"),
+                ("d1", "N/s2", "mismatched disturbance on d2F/dt2, eq. (31)"),
+                ("d2", "N/s", "matched disturbance on dFh/dt, eq. (31)"))
+
+
+class SteppedPlant:
+    """Life cycle of a plant slave around a stepping model (by composition).
+
+    The model (``ehsfmu.plant.Plant``, ``ehsfmu.plant_hf.PlantHF``) is built from the
+    parameter dataclass at the end of initialization and offers ``advance(h, Vin, d1, d2)``
+    and ``outputs() -> dict``; the slave has the inputs :data:`PLANT_INPUTS` and ``outputs``.
+    """
+
+    def __init__(self, slave, parameters, model, outputs):
+        self.slave, self.parameters, self.model_class = slave, parameters, model
+        self.variables = FmuVariables(slave)
+        for name, unit, description in PLANT_INPUTS:
+            self.variables.signal(name, "input", unit, description)
+        for name, unit, description in outputs:
+            self.variables.signal(name, "output", unit, description)
+        self.variables.parameters(parameters())
+        self.variables.install_accessors()
+        self.model = None
+        self.variables.install_state(self, ("model",))
+
+    def setup(self, start_time: float) -> None:
+        self.variables.time = start_time
+
+    def initialize(self) -> None:
+        try:
+            self.model = self.model_class(self.variables.build(self.parameters))
+        except ValueError as error:
+            self.variables.fail(error)
+            return
+        self._publish()
+
+    def step(self, current_time: float, step_size: float) -> bool:
+        if self.model is None:
+            return self.variables.refuse_step()
+        if not self.variables.begin_step(current_time, step_size):
+            return False
+        slave = self.slave
+        try:
+            self.model.advance(step_size, slave.Vin, slave.d1, slave.d2)
+        except Exception as error:  # no exception may reach pythonfmu (module docstring)
+            self.variables.fail(error)
+            return False
+        self._publish()
+        self.variables.end_step(current_time, step_size)
+        return True
+
+    def _publish(self) -> None:
+        for name, value in self.model.outputs().items():
+            setattr(self.slave, name, value)
