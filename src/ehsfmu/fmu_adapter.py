@@ -275,7 +275,54 @@ CONTROLLER_INPUTS = (("F_meas", "N", "measured force"), ("F_ref", "N", "desired 
 CONTROLLER_OUTPUT = ("Vin", "V", "valve voltage")
 
 
-class SampledController:
+class _ModelLife:
+    """Life cycle shared by the model-based slaves: build the model at initialization, step it.
+
+    Subclasses define ``_advance(h)`` (one communication step of the model, with the
+    slave's inputs) and ``_publish()`` (the model's outputs onto the slave). A failure at
+    initialization or in a step is logged and refuses the following steps, never raised
+    (module docstring).
+    """
+
+    def __init__(self, slave, parameters, model, inputs, outputs):
+        self.slave, self.parameters, self.model_class = slave, parameters, model
+        self.variables = FmuVariables(slave)
+        for name, unit, description in inputs:
+            self.variables.signal(name, "input", unit, description)
+        for name, unit, description in outputs:
+            self.variables.signal(name, "output", unit, description)
+        self.variables.parameters(parameters())
+        self.variables.install_accessors()
+        self.model = None
+        self.variables.install_state(self, ("model",))
+
+    def setup(self, start_time: float) -> None:
+        self.variables.time = start_time
+
+    def initialize(self) -> None:
+        try:
+            self.model = self.model_class(self.variables.build(self.parameters))
+            self._publish()
+        except (ValueError, ArithmeticError) as error:
+            self.model = None
+            self.variables.fail(error)
+
+    def step(self, current_time: float, step_size: float) -> bool:
+        if self.model is None:
+            return self.variables.refuse_step()
+        if not self.variables.begin_step(current_time, step_size):
+            return False
+        try:
+            self._advance(step_size)
+            self._publish()
+        except Exception as error:  # no exception may reach pythonfmu (module docstring)
+            self.variables.fail(error)
+            return False
+        self.variables.end_step(current_time, step_size)
+        return True
+
+
+class SampledController(_ModelLife):
     """Life cycle of a force-controller slave around a sampled-data model (by composition).
 
     The model (``ehsfmu.control.HOSMC``, ``ehsfmu.backstepping.PIOBC``,
@@ -299,44 +346,14 @@ class SampledController:
     """
 
     def __init__(self, slave, parameters, model, diagnostics, publish):
-        self.slave, self.parameters, self.model_class, self.publish = slave, parameters, model, publish
-        self.variables = FmuVariables(slave)
-        for name, unit, description in CONTROLLER_INPUTS:
-            self.variables.signal(name, "input", unit, description)
-        for name, unit, description in (CONTROLLER_OUTPUT, *diagnostics):
-            self.variables.signal(name, "output", unit, description)
+        self.publish = publish
         self.names = [name for name, _, _ in diagnostics]
-        self.variables.parameters(parameters())
-        self.variables.install_accessors()
-        self.model = None
-        self.variables.install_state(self, ("model",))
+        super().__init__(slave, parameters, model, CONTROLLER_INPUTS, (CONTROLLER_OUTPUT, *diagnostics))
 
-    def setup(self, start_time: float) -> None:
-        self.variables.time = start_time
+    def _advance(self, step_size: float) -> None:
+        self.model.advance(step_size)
 
-    def initialize(self) -> None:
-        try:
-            self.model = self.model_class(self.variables.build(self.parameters))
-            self._control()
-        except (ValueError, ArithmeticError) as error:
-            self.model = None
-            self.variables.fail(error)
-
-    def step(self, current_time: float, step_size: float) -> bool:
-        if self.model is None:
-            return self.variables.refuse_step()
-        if not self.variables.begin_step(current_time, step_size):
-            return False
-        try:
-            self.model.advance(step_size)
-            self._control()
-        except Exception as error:  # no exception may reach pythonfmu (module docstring)
-            self.variables.fail(error)
-            return False
-        self.variables.end_step(current_time, step_size)
-        return True
-
-    def _control(self) -> None:
+    def _publish(self) -> None:
         slave = self.slave
         slave.Vin = self.model.sample(slave.F_meas, (slave.F_ref, slave.dF_ref, slave.d2F_ref, slave.d3F_ref))
         for name, value in zip(self.names, self.publish(self.model)):
@@ -349,7 +366,7 @@ PLANT_INPUTS = (("Vin", "V", "valve voltage"),
                 ("d2", "N/s", "matched disturbance on dFh/dt, eq. (31)"))
 
 
-class SteppedPlant:
+class SteppedPlant(_ModelLife):
     """Life cycle of a plant slave around a stepping model (by composition).
 
     The model (``ehsfmu.plant.Plant``, ``ehsfmu.plant_hf.PlantHF``) is built from the
@@ -358,42 +375,11 @@ class SteppedPlant:
     """
 
     def __init__(self, slave, parameters, model, outputs):
-        self.slave, self.parameters, self.model_class = slave, parameters, model
-        self.variables = FmuVariables(slave)
-        for name, unit, description in PLANT_INPUTS:
-            self.variables.signal(name, "input", unit, description)
-        for name, unit, description in outputs:
-            self.variables.signal(name, "output", unit, description)
-        self.variables.parameters(parameters())
-        self.variables.install_accessors()
-        self.model = None
-        self.variables.install_state(self, ("model",))
+        super().__init__(slave, parameters, model, PLANT_INPUTS, outputs)
 
-    def setup(self, start_time: float) -> None:
-        self.variables.time = start_time
-
-    def initialize(self) -> None:
-        try:
-            self.model = self.model_class(self.variables.build(self.parameters))
-        except ValueError as error:
-            self.variables.fail(error)
-            return
-        self._publish()
-
-    def step(self, current_time: float, step_size: float) -> bool:
-        if self.model is None:
-            return self.variables.refuse_step()
-        if not self.variables.begin_step(current_time, step_size):
-            return False
+    def _advance(self, step_size: float) -> None:
         slave = self.slave
-        try:
-            self.model.advance(step_size, slave.Vin, slave.d1, slave.d2)
-        except Exception as error:  # no exception may reach pythonfmu (module docstring)
-            self.variables.fail(error)
-            return False
-        self._publish()
-        self.variables.end_step(current_time, step_size)
-        return True
+        self.model.advance(step_size, slave.Vin, slave.d1, slave.d2)
 
     def _publish(self) -> None:
         for name, value in self.model.outputs().items():
