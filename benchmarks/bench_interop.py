@@ -11,7 +11,9 @@ Prints, from one run on one machine:
    largest relative difference of its outputs to the Python host's;
 3. fmpy's ``simulate_fmu`` replaying every FMU's cross-check inputs: the largest difference to
    the reference, and ``fmpy.util.validate_result``;
-4. how many SSDs and SSVs validate against the SSP 1.0 schemas.
+4. how many SSDs and SSVs validate against the SSP 1.0 schemas;
+5. the cost of the FMI status layer: fig3 over 5 s with the FMUs built with and without it,
+   alternating, three runs each (median wall times and their ratio).
 """
 from __future__ import annotations
 
@@ -19,7 +21,6 @@ import os
 import shutil
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import time
 import zipfile
@@ -66,9 +67,8 @@ def c_host(stop=1.0):
     import fmpy
     from fmpy import read_model_description
 
-    libpython = Path(sysconfig.get_config_var("LIBDIR") or "") / (sysconfig.get_config_var("LDLIBRARY") or "")
-    if shutil.which("gcc") is None or not libpython.is_file():
-        print("C host: needs gcc and a shared libpython")
+    if shutil.which("gcc") is None:
+        print("C host: needs gcc")
         return
     work = Path(tempfile.mkdtemp())
     host = work / "fmi2_host"
@@ -84,8 +84,8 @@ def c_host(stop=1.0):
     library = work / "fmu" / "binaries" / "linux64" / f"{description.coSimulation.modelIdentifier}.so"
     feed = "\n".join(" ".join(repr(float(python_host[f"controller.{n}"][k])) for n in inputs)
                      for k in range(len(python_host)))
-    env = dict(os.environ, LD_PRELOAD=str(libpython),
-               PYTHONPATH=str(Path(np.__file__).resolve().parents[1]))
+    # a host that knows nothing of Python: the FMU's status layer starts the interpreter
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "VIRTUAL_ENV")) and k != "LD_PRELOAD"}
     start = time.perf_counter()
     run = subprocess.run([str(host), str(library), description.guid, (work / "fmu" / "resources").as_uri(),
                           "1e-4", ",".join(str(refs[n]) for n in inputs), ",".join(str(refs[n]) for n in outputs)],
@@ -96,6 +96,29 @@ def c_host(stop=1.0):
     relative = np.abs(got - expected) / np.maximum(np.abs(expected), 1e-300)
     print(f"C host: {len(got)} communication points in {seconds:.2f} s, largest relative difference "
           f"to the Python host {relative.max():.3g} (largest absolute {np.abs(got - expected).max():.3g})")
+    shutil.rmtree(work, ignore_errors=True)
+
+
+def status_layer_cost(stop=5.0, repeats=3):
+    from ehsfmu.build import build_all
+
+    work = Path(tempfile.mkdtemp())
+    packages = {}
+    for label, layer in (("with layer", True), ("pythonfmu binary", False)):
+        build_all(ROOT, out=work / label.replace(" ", "_"), status_layer=layer)
+        packages[label] = work / label.replace(" ", "_") / "ssp" / "EHSForceControl.ssp"
+    times = {label: [] for label in packages}
+    forces = {}
+    for _ in range(repeats):
+        for label, package in packages.items():
+            start = time.perf_counter()
+            forces[label] = simulate_ssp(package, "fig3", stop=stop)["plant.F"]
+            times[label].append(time.perf_counter() - start)
+    median = {label: float(np.median(t)) for label, t in times.items()}
+    same = np.array_equal(forces["with layer"], forces["pythonfmu binary"])
+    print(f"status layer: fig3 {stop:g} s, median of {repeats}: {median['with layer']:.2f} s with the layer, "
+          f"{median['pythonfmu binary']:.2f} s with pythonfmu's binary alone, ratio "
+          f"{median['with layer'] / median['pythonfmu binary']:.3f}; results identical: {same}")
     shutil.rmtree(work, ignore_errors=True)
 
 
@@ -133,5 +156,6 @@ if __name__ == "__main__":
     schemas()
     cross_check()
     c_host()
+    status_layer_cost()
     libcosim_match()
     exit_process(0)

@@ -5,14 +5,13 @@ import os
 import shutil
 import subprocess
 import sys
-import sysconfig
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from ehsfmu.build import FMU_SCRIPTS
+from ehsfmu.build import FMU_SCRIPTS, STATUS_LAYER_INNER
 from ehsfmu.libcosim_engine import libcosim_available, simulate_ssp_libcosim
 from ehsfmu.master import simulate_ssp
 from ehsfmu.ssp import read_ssp
@@ -168,6 +167,19 @@ def test_cli_simulates_with_libcosim(built, tmp_path):
     assert bad.returncode == 1 and "libcosim's fixed-step algorithm is jacobi" in bad.stderr
 
 
+@needs_libcosim
+def test_a_bad_parameter_under_libcosim_is_one_clear_error_not_an_abort(built, tmp_path):
+    # libcosimpy itself aborts the process when fmi2ExitInitializationMode returns fmi2Error
+    run = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(built / "ssp" / "EHSForceControl.ssp"),
+                          "--engine", "libcosim", "--set", "controller.eps=-1", "--stop", "0.01"],
+                         capture_output=True, text=True)
+    assert run.returncode == 1, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert lines[-1] == ("ehsfmu simulate: error: controller failed in exitInitializationMode at t = 0 s: "
+                         "eps = -1.0 is invalid: allowed range > 0, finite")
+    assert "Traceback" not in run.stderr
+
+
 # --- fmpy's own SSP runner ----------------------------------------------------------------
 
 @pytest.mark.parametrize("stem", PACKAGES)
@@ -184,48 +196,89 @@ def test_fmpy_simulate_ssp_loads_and_runs_every_package(built, stem):
 
 # --- a non-Python host ----------------------------------------------------------------------
 
-def _libpython() -> str | None:
-    name = sysconfig.get_config_var("LDLIBRARY") or ""
-    path = Path(sysconfig.get_config_var("LIBDIR") or "") / name
-    return str(path) if (name.endswith(".so") or ".so." in name) and path.is_file() else None
+def _layer_in(fmu: Path) -> bool:
+    with zipfile.ZipFile(fmu) as archive:
+        return f"binaries/linux64/{STATUS_LAYER_INNER}" in archive.namelist()
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None or _libpython() is None,
-                    reason="needs gcc and a shared libpython")
-def test_a_c_host_reproduces_the_python_host_controller_output(built, root, tmp_path):
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory, root):
+    """The C host of tests/c_host, compiled with the system compiler."""
     import fmpy
-    import numpy as np_module
-    from fmpy import read_model_description
 
-    host = tmp_path / "fmi2_host"
+    if shutil.which("gcc") is None:
+        pytest.skip("needs gcc")
+    host = tmp_path_factory.mktemp("c_host") / "fmi2_host"
     headers = Path(fmpy.__file__).parent / "c-code"
     subprocess.run(["gcc", "-O1", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{headers}", "-o", str(host),
                     str(root / "tests" / "c_host" / "fmi2_host.c"), "-ldl"], check=True)
-    fmu = built / "fmus" / "HOSMCController.fmu"
+    return host
+
+
+def _c_host_command(c_host, fmu: Path, folder: Path, inputs, outputs, parameters=None):
+    from fmpy import read_model_description
+
     description = read_model_description(str(fmu))
     refs = {v.name: v.valueReference for v in description.modelVariables}
-    inputs = ["F_meas", "F_ref", "dF_ref", "d2F_ref", "d3F_ref"]
+    zipfile.ZipFile(fmu).extractall(folder)
+    library = folder / "binaries" / "linux64" / f"{description.coSimulation.modelIdentifier}.so"
+    command = [str(c_host), str(library), description.guid, (folder / "resources").as_uri(), "1e-4",
+               ",".join(str(refs[n]) for n in inputs), ",".join(str(refs[n]) for n in outputs)]
+    if parameters:
+        command.append(",".join(f"{refs[n]}={v!r}" for n, v in parameters.items()))
+    return command
+
+
+def _without_python_environment():
+    """The environment of a host that knows nothing of Python."""
+    return {k: v for k, v in os.environ.items()
+            if not k.startswith(("PYTHON", "VIRTUAL_ENV", "EHSFMU_")) and k != "LD_PRELOAD"}
+
+
+CONTROLLER_IN = ["F_meas", "F_ref", "dF_ref", "d2F_ref", "d3F_ref"]
+
+
+def test_a_c_host_without_python_reproduces_the_python_host_controller_output(built, c_host, tmp_path):
+    fmu = built / "fmus" / "HOSMCController.fmu"
+    assert _layer_in(fmu), "the build machine has a C compiler: the FMU's binary must be the status layer"
     outputs = ["Vin", "xhat1", "xhat2", "xhat3", "s"]
     python_host = simulate_ssp(built / "ssp" / "EHSForceControl.ssp", "fig3", stop=0.3)
-    unzipped = tmp_path / "fmu"
-    zipfile.ZipFile(fmu).extractall(unzipped)
-    library = unzipped / "binaries" / "linux64" / f"{description.coSimulation.modelIdentifier}.so"
-    feed = "\n".join(" ".join(repr(float(python_host[f"controller.{n}"][k])) for n in inputs)
+    feed = "\n".join(" ".join(repr(float(python_host[f"controller.{n}"][k])) for n in CONTROLLER_IN)
                      for k in range(len(python_host)))
-    env = dict(os.environ, LD_PRELOAD=_libpython(),
-               PYTHONPATH=str(Path(np_module.__file__).resolve().parents[1]))
-    command = [str(host), str(library), description.guid, (unzipped / "resources").as_uri(), "1e-4",
-               ",".join(str(refs[n]) for n in inputs), ",".join(str(refs[n]) for n in outputs)]
-    run = subprocess.run(command, input=feed, capture_output=True, text=True, env=env)
+    command = _c_host_command(c_host, fmu, tmp_path / "fmu", CONTROLLER_IN, outputs)
+    # No LD_PRELOAD, no PYTHONPATH: the FMU loads its Python runtime and finds numpy itself.
+    run = subprocess.run(command, input=feed, capture_output=True, text=True, env=_without_python_environment())
     assert run.returncode == 0, run.stderr
     got = np.array([[float(x) for x in line.split(",")] for line in run.stdout.split()])
     expected = np.column_stack([python_host[f"controller.{n}"] for n in outputs])
     assert got.shape == expected.shape
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
 
-    without_preload = subprocess.run(command, input=feed, capture_output=True, text=True,
-                                     env={k: v for k, v in env.items() if k != "LD_PRELOAD"})
-    assert without_preload.returncode == 3 and "undefined symbol" in without_preload.stderr
+
+def test_a_c_host_gets_fmi2error_with_the_message_for_a_bad_parameter_and_a_nan_input(built, c_host, tmp_path):
+    fmu = built / "fmus" / "HOSMCController.fmu"
+    feed = "0 1200 0 0 0\n" * 3
+    env = _without_python_environment()
+    bad = _c_host_command(c_host, fmu, tmp_path / "a", CONTROLLER_IN, ["Vin"], {"eps": -0.01})
+    run = subprocess.run(bad, input=feed, capture_output=True, text=True, env=env)
+    assert run.returncode == 7, run.stderr
+    assert "fmi2ExitInitializationMode returned 3" in run.stderr
+    assert "eps = -0.01 is invalid: allowed range > 0, finite" in run.stderr
+
+    good = _c_host_command(c_host, fmu, tmp_path / "b", CONTROLLER_IN, ["Vin"])
+    run = subprocess.run(good, input=feed + "nan 1200 0 0 0\n", capture_output=True, text=True, env=env)
+    assert run.returncode == 9, run.stderr
+    assert "fmi2DoStep failed at step 3: 3" in run.stderr and "input F_meas = nan is invalid" in run.stderr
+    assert len(run.stdout.split()) == 3  # the rows before the failure were written
+
+
+def test_a_c_host_is_told_when_the_python_runtime_cannot_be_found(built, c_host, tmp_path):
+    fmu = built / "fmus" / "HOSMCController.fmu"
+    command = _c_host_command(c_host, fmu, tmp_path / "fmu", CONTROLLER_IN, ["Vin"])
+    env = dict(_without_python_environment(), EHSFMU_LIBPYTHON=str(tmp_path / "libpython-missing.so"))
+    run = subprocess.run(command, input="0 0 0 0 0\n", capture_output=True, text=True, env=env)
+    assert run.returncode == 4
+    assert "libpython-missing.so cannot be loaded" in run.stderr and "set EHSFMU_LIBPYTHON" in run.stderr
 
 
 # --- cross-check reference results -------------------------------------------------------

@@ -124,26 +124,123 @@ def test_two_instances_of_an_adapter_are_independent():
 
 # --- built FMUs through fmpy ----------------------------------------------------------------
 
-@pytest.mark.fmu
-def test_raw_set_real_of_a_bad_parameter_logs_and_every_step_is_discarded(built):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi1 import FMICallException
-    from fmpy.fmi2 import FMU2Slave
+class _RawFmu:
+    """A built FMU driven call by call through fmpy, with its log messages collected."""
 
-    path = str(built / "fmus" / "HOSMCController.fmu")
-    description = read_model_description(path)
-    refs = {v.name: v.valueReference for v in description.modelVariables}
-    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(path), modelIdentifier="HOSMCController",
-                    instanceName="raw")
-    fmu.instantiate(loggingOn=True)
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.setReal([refs["eps"]], [-0.5])
-    fmu.exitInitializationMode()  # pythonfmu cannot return fmi2Error: the error is in the log
-    with pytest.raises(FMICallException, match="status 2"):
-        fmu.doStep(0.0, 1e-4)
-    fmu.terminate()
-    fmu.freeInstance()
+    count = 0
+
+    def __init__(self, built, name, logging_on=True):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        from ehsfmu.master import _log_for, _shared_callbacks
+
+        path = str(built / "fmus" / f"{name}.fmu")
+        description = read_model_description(path)
+        self.refs = {v.name: v.valueReference for v in description.modelVariables}
+        _RawFmu.count += 1
+        instance = f"raw{_RawFmu.count}"
+        self.log = _log_for(instance)
+        self.fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(path), modelIdentifier=name,
+                             instanceName=instance)
+        self.fmu.instantiate(loggingOn=logging_on, callbacks=_shared_callbacks())
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+
+    def set(self, **values):
+        for name, value in values.items():
+            self.fmu.setReal([self.refs[name]], [value])
+
+    def get(self, *names):
+        return self.fmu.getReal([self.refs[n] for n in names])
+
+    def errors(self):
+        return [message for status, _, message in self.log if status >= 3]
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.fmi2FreeInstance(self.fmu.component)
+
+
+def _status_of(call, *args):
+    from fmpy.fmi1 import FMICallException
+
+    try:
+        call(*args)
+    except FMICallException as error:
+        return error.status
+    return 0
+
+
+BAD_PARAMETERS = [("HOSMCController", "eps", 0.0), ("HOSMCController", "a", -1.0),
+                  ("HOSMCController", "Gamma", -0.5), ("HOSMCController", "eps", math.nan),
+                  ("EHSPlant", "m", 0.0), ("EHSPlant", "ks", -1.0), ("EHSPlant", "beta_e", math.inf),
+                  ("EHSPlant", "K", 0.0), ("EHSPlant", "A1", -math.inf), ("EHSPlant", "V01", 0.0),
+                  ("EHSPlant", "c", -1.0), ("EHSPlantHF", "Ps", math.nan), ("PIOBCController", "k1", math.nan),
+                  ("PIController", "Kp", -math.inf), ("ForceReference", "amplitude", math.inf)]
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("name,parameter,value", BAD_PARAMETERS)
+def test_a_bad_parameter_set_raw_gives_fmi2error_at_initialization_naming_it(built, name, parameter, value):
+    raw = _RawFmu(built, name, logging_on=False)  # errors reach the logger even with debug logging off
+    raw.set(**{parameter: value})
+    assert _status_of(raw.fmu.exitInitializationMode) == 3
+    assert any(f"{parameter} = {value!r} is invalid: allowed range" in m for m in raw.errors()), raw.log
+    raw.log.clear()
+    assert _status_of(raw.fmu.doStep, 0.0, 1e-4) == 3
+    assert "cannot step: initialization failed" in raw.errors()[-1]
+    raw.close()
+
+
+@pytest.mark.fmu
+def test_bad_calls_on_a_built_fmu_return_fmi2error_with_a_message(built):
+    raw = _RawFmu(built, "HOSMCController")
+    assert _status_of(raw.fmu.exitInitializationMode) == 0
+    assert _status_of(raw.fmu.doStep, 0.0, 0.0) == 3
+    assert "communication step size = 0.0 is invalid" in raw.errors()[-1]
+    assert _status_of(raw.fmu.doStep, 0.5, 1e-4) == 3
+    assert "doStep at t = 0.5 s, but the FMU is at t = 0.0 s" in raw.errors()[-1]
+    assert _status_of(raw.fmu.setReal, [raw.refs["eps"]], [0.5]) == 3
+    assert "parameter eps is fixed" in raw.errors()[-1] and raw.get("eps") == [0.01]
+    raw.set(F_meas=math.nan)
+    assert _status_of(raw.fmu.doStep, 0.0, 1e-4) == 3
+    assert "input F_meas = nan is invalid: allowed range finite" in raw.errors()[-1]
+    raw.set(F_meas=0.0, F_ref=1200.0)
+    raw.log.clear()
+    assert _status_of(raw.fmu.doStep, 0.0, 1e-4) == 0 and not raw.errors()
+    raw.close()
+
+
+@pytest.mark.fmu
+def test_a_step_into_the_chamber_singularity_is_discarded_and_a_saved_state_lets_the_host_retry(built):
+    from ctypes import byref
+
+    from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Real
+
+    raw = _RawFmu(built, "EHSPlant")
+    raw.fmu.exitInitializationMode()
+    at_rest = raw.fmu.getFMUstate()
+    outputs = ("F", "dF", "Fh", "P1", "P2")
+    first = raw.get(*outputs)
+    raw.set(Vin=1e6)
+    k = 0
+    while not (status := _status_of(raw.fmu.doStep, k * 1e-4, 1e-4)):
+        k += 1
+        assert k < 50, "a million volts should drive the piston to the cylinder end within 5 ms"
+    assert status == 2  # fmi2Discard: nothing of the step was kept
+    assert "ChamberVolumeError: chamber volume vanished" in "; ".join(m for s, _, m in raw.log if s == 2)
+    last = fmi2Real()
+    assert raw.fmu.fmi2GetRealStatus(raw.fmu.component, fmi2LastSuccessfulTime, byref(last)) == 0
+    assert last.value == pytest.approx(k * 1e-4, abs=1e-12)
+    assert all(math.isfinite(v) for v in raw.get(*outputs))
+    raw.fmu.setFMUstate(at_rest)
+    assert raw.get(*outputs) == first
+    raw.set(Vin=0.0)
+    assert _status_of(raw.fmu.doStep, 0.0, 1e-4) == 0
+    assert all(math.isfinite(v) for v in raw.get(*outputs))
+    raw.fmu.freeFMUstate(at_rest)
+    raw.close()
 
 
 @pytest.mark.fmu
@@ -224,6 +321,18 @@ def test_an_ssv_with_a_bad_value_fails_with_the_fmus_message(ssp, tmp_path):
     assert run.returncode == 1
     assert run.stderr.strip().count("\n") == 0
     assert "controller failed in exitInitializationMode" in run.stderr and "a = -3.0 is invalid" in run.stderr
+
+
+@pytest.mark.fmu
+def test_a_bad_set_with_an_output_file_reports_the_fmus_error_and_writes_the_header(ssp, tmp_path):
+    target = tmp_path / "run.csv"
+    run = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(ssp), "--set", "plant.ks=-1",
+                          "--stop", "0.01", "--output", str(target)], capture_output=True, text=True)
+    assert run.returncode == 1
+    assert run.stderr.strip() == ("ehsfmu simulate: error: plant failed in exitInitializationMode at t = 0 s: "
+                                  "ks = -1.0 is invalid: allowed range > 0, finite")
+    assert target.read_text().splitlines() == [target.read_text().splitlines()[0]]
+    assert target.read_text().startswith("time,reference.F_ref,")
 
 
 @pytest.mark.fmu
@@ -312,3 +421,39 @@ def test_reset_then_rerun_is_bit_identical(built):
     fmu.terminate()
     fmu.freeInstance()
     assert runs[0].tobytes() == runs[1].tobytes() and np.abs(runs[0]).max() > 0
+
+
+# --- FMUs without the status layer ----------------------------------------------------------
+
+def test_without_a_working_compiler_the_build_warns_and_keeps_pythonfmus_binary(tmp_path, monkeypatch):
+    from ehsfmu.build import compile_status_layer
+
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    with pytest.warns(UserWarning, match="the FMUs keep pythonfmu's binary"):
+        assert compile_status_layer(tmp_path) is None
+
+
+@pytest.mark.fmu
+def test_an_fmu_with_pythonfmus_binary_alone_reports_a_bad_parameter_in_its_log(root, tmp_path):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from ehsfmu.build import STATUS_LAYER_INNER, build_fmu
+    from ehsfmu.master import _log_for, _shared_callbacks
+
+    fmu = build_fmu(root / "fmus" / "HOSMCController.py", root / "src" / "ehsfmu", tmp_path, status_layer=None)
+    assert f"binaries/linux64/{STATUS_LAYER_INNER}" not in zipfile.ZipFile(fmu).namelist()
+    description = read_model_description(str(fmu))
+    refs = {v.name: v.valueReference for v in description.modelVariables}
+    log = _log_for("plain")
+    slave = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(fmu)), modelIdentifier="HOSMCController",
+                      instanceName="plain")
+    slave.instantiate(loggingOn=True, callbacks=_shared_callbacks())
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.setReal([refs["eps"]], [-0.5])
+    assert _status_of(slave.exitInitializationMode) == 0  # pythonfmu's binary: the error is in the log only
+    assert any(s == 3 and "eps = -0.5 is invalid" in m for s, _, m in log)
+    assert _status_of(slave.doStep, 0.0, 1e-4) == 2
+    slave.terminate()
+    slave.fmi2FreeInstance(slave.component)

@@ -6,17 +6,33 @@ base-unit exponents of every unit used, ``unit=`` on every real variable (from t
 parameter dataclasses and the adapters' signal tables), and empty output
 dependencies (outputs have ``initial="exact"``, so there are no InitialUnknowns) (no output of these FMUs depends directly on an input:
 they are all computed in ``doStep`` or at the end of initialization).
+
+On Linux the FMU's binary is then the project's FMI status layer
+(``native/fmi2_status_layer.c``, compiled here with the system C compiler), with
+pythonfmu's binary beside it as ``pythonfmu-export.so``: the layer returns fmi2Error,
+fmi2Warning or fmi2Discard when the slave logs at that level, and loads the Python
+runtime itself in hosts that have none. Without a C compiler the FMUs keep
+pythonfmu's binary (a warning says so; errors then only appear in the log).
 """
 from __future__ import annotations
 
 import importlib.util
+import os
 import shutil
+import subprocess
+import sys
+import sysconfig
 import tempfile
+import warnings
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-__all__ = ["FMU_SCRIPTS", "FMU_RUNTIME_MODULES", "build_fmu", "build_all", "complete_model_description", "SI_UNITS"]
+__all__ = ["FMU_SCRIPTS", "FMU_RUNTIME_MODULES", "build_fmu", "build_all", "complete_model_description", "SI_UNITS",
+           "compile_status_layer", "STATUS_LAYER_INNER"]
+
+#: File name of pythonfmu's binary inside an FMU whose binary is the status layer.
+STATUS_LAYER_INNER = "pythonfmu-export.so"
 
 #: The FMUs of the project, by adapter script in fmus/.
 FMU_SCRIPTS = ("EHSPlant", "EHSPlantHF", "HOSMCController", "PIOBCController", "PIController", "ForceReference",
@@ -82,8 +98,56 @@ def complete_model_description(xml_text: bytes, units: dict[str, str]) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def build_fmu(script: Path, package: Path, dest: Path) -> Path:
-    """Build one FMU from an adapter script, embedding the ``ehsfmu`` package."""
+def _libpython() -> str:
+    """Path of the shared Python runtime of this interpreter (the layer's default in a C host)."""
+    name = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
+    path = Path(sysconfig.get_config_var("LIBDIR") or "") / name
+    return str(path) if path.is_file() else name or "libpython3.11.so.1.0"
+
+
+def compile_status_layer(dest: Path) -> Path | None:
+    """Compile the FMI status layer into ``dest``; None (with a warning) where that is impossible.
+
+    The layer records this interpreter's libpython and executable, so that a host
+    without Python runs the FMU in this environment (its numpy).
+    """
+    if not sys.platform.startswith("linux"):
+        return None
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        warnings.warn("no C compiler (cc, gcc or $CC): the FMUs keep pythonfmu's binary, which reports "
+                      "errors in the log only (fmi2OK/fmi2Discard instead of fmi2Error)", stacklevel=2)
+        return None
+    import fmpy
+
+    source = Path(__file__).resolve().parent / "native" / "fmi2_status_layer.c"
+    target = Path(dest) / "fmi2_status_layer.so"
+
+    def quoted(text: str) -> str:
+        return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+    command = [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall",
+               f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+               f"-DEHSFMU_LIBPYTHON={quoted(_libpython())}", f"-DEHSFMU_PYTHON={quoted(sys.executable)}",
+               str(source), "-o", str(target), "-ldl", "-lpthread"]
+    try:
+        run = subprocess.run(command, capture_output=True, text=True)
+        failure = run.stderr.strip() if run.returncode != 0 else None
+    except OSError as error:
+        failure = str(error)
+    if failure is not None:
+        warnings.warn(f"the FMI status layer did not compile ({compiler}): the FMUs keep pythonfmu's binary. "
+                      f"{failure}", stacklevel=2)
+        return None
+    return target
+
+
+def build_fmu(script: Path, package: Path, dest: Path, status_layer: Path | None = None) -> Path:
+    """Build one FMU from an adapter script, embedding the ``ehsfmu`` package.
+
+    With ``status_layer`` (from :func:`compile_status_layer`) the layer becomes the
+    FMU's linux64 binary and pythonfmu's binary moves beside it.
+    """
     from pythonfmu import FmuBuilder
 
     with tempfile.TemporaryDirectory(prefix="ehsfmu_build_") as tmp:
@@ -100,12 +164,17 @@ def build_fmu(script: Path, package: Path, dest: Path) -> Path:
                 data = source.read(item.filename)
                 if item.filename == "modelDescription.xml":
                     data = complete_model_description(data, units)
+                if status_layer is not None and item.filename == f"binaries/linux64/{script.stem}.so":
+                    out.writestr(f"binaries/linux64/{STATUS_LAYER_INNER}", data)
+                    data = status_layer.read_bytes()
                 out.writestr(item.filename, data)
     return target
 
 
-def build_all(root: Path, fmus_only: bool = False, out: Path | None = None) -> list[Path]:
+def build_all(root: Path, fmus_only: bool = False, out: Path | None = None, status_layer: bool = True) -> list[Path]:
     """Build every FMU into ``out/fmus`` and, unless ``fmus_only``, every SSP into ``out/ssp``.
+
+    ``status_layer=False`` keeps pythonfmu's binary as the FMUs' binary (module docstring).
 
     The cross-check reference results of every FMU go into ``out/fmus/cross-check/``
     (:mod:`ehsfmu.crosscheck`).
@@ -119,7 +188,9 @@ def build_all(root: Path, fmus_only: bool = False, out: Path | None = None) -> l
     fmu_dir, ssp_dir = out / "fmus", out / "ssp"
     fmu_dir.mkdir(parents=True, exist_ok=True)
     package = Path(__file__).resolve().parent
-    built = [build_fmu(root / "fmus" / f"{name}.py", package, fmu_dir) for name in FMU_SCRIPTS]
+    with tempfile.TemporaryDirectory(prefix="ehsfmu_layer_") as tmp:
+        layer = compile_status_layer(Path(tmp)) if status_layer else None
+        built = [build_fmu(root / "fmus" / f"{name}.py", package, fmu_dir, layer) for name in FMU_SCRIPTS]
     built += write_cross_check(fmu_dir / "cross-check")
     if not fmus_only:
         ssp_dir.mkdir(parents=True, exist_ok=True)

@@ -46,6 +46,8 @@ def _build_parser() -> argparse.ArgumentParser:
 
     build = commands.add_parser("build", help="build the FMUs into fmus/ and the SSP packages into ssp/")
     build.add_argument("--root", type=Path, default=Path("."), help="project folder (default: current)")
+    build.add_argument("--without-status-layer", action="store_true",
+                       help="keep pythonfmu's binary as the FMUs' binary (errors then only in the log)")
 
     simulate = commands.add_parser("simulate", help="co-simulate an SSP package")
     simulate.add_argument("ssp", type=Path, help="the .ssp package")
@@ -271,7 +273,7 @@ def _build(args) -> int:
     root = args.root.resolve()
     if not (root / "fmus" / "EHSPlant.py").is_file():
         raise FileNotFoundError(f"{root}: not the project folder (no fmus/EHSPlant.py)")
-    for path in build_all(root):
+    for path in build_all(root, status_layer=not args.without_status_layer):
         print(path)
     return 0
 

@@ -7,9 +7,20 @@ that the dataclass stays the single source of defaults and of allowed ranges.
 
 No exception may leave an adapter: pythonfmu 0.7.0's binary turns a Python exception
 into fmi2Fatal, and that path corrupts the host interpreter's memory (a later garbage
-collection in the host crashes). An adapter logs the error at error level instead
-(:meth:`FmuVariables.fail`) and refuses every later step with fmi2Discard
-(:meth:`FmuVariables.refuse_step`); pythonfmu cannot return fmi2Error.
+collection in the host crashes). An adapter says what went wrong by logging at the
+status the call must return, and the FMU's binary (the status layer of
+``native/fmi2_status_layer.c``, see :mod:`ehsfmu.build`) returns the worst status
+logged during the call:
+
+* fmi2Error: a bad parameter (at fmi2ExitInitializationMode, and every later doStep),
+  a parameter set after initialization, a non-finite input, a bad communication step,
+  a failure of the model's code;
+* fmi2Discard: a doStep whose model step failed numerically (for example the chamber
+  volume singularity); the state stays at the step's start, so the importer may retry
+  (a shorter step, other inputs) or restore a saved FMU state.
+
+Without the layer (pythonfmu's binary alone) the same messages are logged, and a
+refused doStep returns fmi2Discard.
 """
 from __future__ import annotations
 
@@ -198,10 +209,14 @@ class FmuVariables:
         self.slave.log(message, Fmi2Status.error)
         return False
 
-    def fail(self, error: Exception) -> None:
-        """Log ``error`` as an FMI error message (visible to the importer's logger)."""
-        self.failure = f"{type(error).__name__}: {error}"
-        self.slave.log(self.failure, Fmi2Status.error)
+    def fail(self, error: Exception, status: Fmi2Status = Fmi2Status.error) -> None:
+        """Log ``error`` at ``status``, the status the current FMI call then returns.
+
+        A ``ValueError`` is a user's bad value and its message says everything; other
+        errors are named by their type.
+        """
+        self.failure = str(error) if type(error) is ValueError else f"{type(error).__name__}: {error}"
+        self.slave.log(self.failure, status)
 
     def refuse_step(self) -> bool:
         """Log why the slave cannot step (failed initialization); returns False (fmi2Discard)."""
@@ -247,7 +262,7 @@ class TimeSignal:
     def initialize(self) -> None:
         try:
             self.params = self.variables.build(self.parameters)
-        except ValueError as error:
+        except Exception as error:  # no exception may reach pythonfmu (module docstring)
             self.variables.fail(error)
             return
         self._publish(self.variables.time)
@@ -303,7 +318,7 @@ class _ModelLife:
         try:
             self.model = self.model_class(self.variables.build(self.parameters))
             self._publish()
-        except (ValueError, ArithmeticError) as error:
+        except Exception as error:  # no exception may reach pythonfmu (module docstring)
             self.model = None
             self.variables.fail(error)
 
@@ -315,6 +330,9 @@ class _ModelLife:
         try:
             self._advance(step_size)
             self._publish()
+        except ArithmeticError as error:
+            self.variables.fail(error, Fmi2Status.discard)
+            return False
         except Exception as error:  # no exception may reach pythonfmu (module docstring)
             self.variables.fail(error)
             return False

@@ -13,6 +13,12 @@ This module adds only what the project's master offers on top:
   NaN: libcosim initialises the FMUs inside its first step, so nothing can be observed
   before it. Inputs are recorded as the step that ends at the row's time used them.
 
+libcosimpy 0.0.6 aborts the whole process when an FMU returns fmi2Error from
+``fmi2ExitInitializationMode`` (libcosim throws the error in a worker thread, where
+nothing catches it), which is what these FMUs do for a bad parameter. So the system
+is first initialized, and stepped once, in the project's master with the same
+scenario and overrides: a bad parameter is then the master's one clear error.
+
 libcosim's fixed-step algorithm steps all components from the outputs of the previous
 communication point and then transfers them: it corresponds to the master's
 ``jacobi`` algorithm, not to its default Gauss-Seidel. libcosimpy is optional
@@ -27,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .master import CoSimulationError, ParameterError, _parse_value
+from .master import CoSimulation, CoSimulationError, ParameterError, _parse_value
 from .ssp import SspError, read_ssp
 
 __all__ = ["simulate_ssp_libcosim", "libcosim_available"]
@@ -84,6 +90,9 @@ def simulate_ssp_libcosim(ssp, scenario: str | None = None, parameters: dict | N
     n_steps = int(round((t_end - system.start_time) / h))
     if n_steps < 1:
         raise ValueError(f"stop = {t_end!r} is invalid: must be after the start time {system.start_time!r}")
+
+    with CoSimulation(ssp, scenario, parameters) as check:  # see the module docstring
+        check.run(step=h, stop=system.start_time + h)
 
     log_output_level(CosimLogLevel.ERROR)
     workdir = Path(tempfile.mkdtemp(prefix="ehsfmu_libcosim_"))

@@ -517,5 +517,5 @@ def simulate_ssp(ssp, scenario=None, parameters=None, step=None, stop=None,
 def write_csv(result: np.ndarray, path) -> None:
     """Write a result with header ``time,component.variable,...`` (full float precision)."""
     header = ",".join(result.dtype.names)
-    np.savetxt(path, result.view(np.float64).reshape(len(result), -1), delimiter=",",
+    np.savetxt(path, result.view(np.float64).reshape(len(result), len(result.dtype.names)), delimiter=",",
                header=header, comments="", fmt="%.17g")

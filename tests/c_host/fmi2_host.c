@@ -1,8 +1,9 @@
 /* A minimal FMI 2.0 co-simulation host: loads an FMU's shared library with dlopen and
  * drives it through the standard fmi2 functions only.
  *
- * usage: fmi2_host LIBRARY GUID RESOURCE_URI STEP IN_REFS OUT_REFS < inputs > outputs
+ * usage: fmi2_host LIBRARY GUID RESOURCE_URI STEP IN_REFS OUT_REFS [PARAMETERS] < inputs > outputs
  *   IN_REFS, OUT_REFS: comma-separated value references of the real inputs and outputs.
+ *   PARAMETERS: comma-separated REF=VALUE real parameters, set in initialization mode.
  *   inputs: one line per communication point k = 0..n, the input values at that point.
  *   outputs: one line per communication point, the output values (%.17g).
  * At k = 0 the inputs are set in initialization mode; for k >= 1 they are set before the
@@ -52,13 +53,38 @@ static void write_line(size_t n, const fmi2Real *values) {
     putchar('\n');
 }
 
+/* Sets REF=VALUE,... ; returns the worst status. */
+static fmi2Status set_parameters(fmi2SetRealTYPE *set_real, fmi2Component c, const char *text) {
+    fmi2Status worst = fmi2OK;
+    char *copy = strdup(text), *token = strtok(copy, ",");
+    while (token) {
+        char *equals = strchr(token, '=');
+        if (equals) {
+            fmi2ValueReference ref = (fmi2ValueReference)strtoul(token, NULL, 10);
+            fmi2Real value = strtod(equals + 1, NULL);
+            fmi2Status status = set_real(c, &ref, 1, &value);
+            if (status > worst) worst = status;
+        }
+        token = strtok(NULL, ",");
+    }
+    free(copy);
+    return worst;
+}
+
+/* Ends the process without static destructors (see the end of main). */
+static void stop(int code) {
+    fflush(stdout);
+    fflush(stderr);
+    _exit(code);
+}
+
 #define LOAD(name)                                                                      \
     name##TYPE *name = (name##TYPE *)dlsym(library, #name);                             \
     if (!name) { fprintf(stderr, "missing symbol %s\n", #name); return 3; }
 
 int main(int argc, char **argv) {
-    if (argc != 7) {
-        fprintf(stderr, "usage: %s LIBRARY GUID RESOURCE_URI STEP IN_REFS OUT_REFS\n", argv[0]);
+    if (argc != 7 && argc != 8) {
+        fprintf(stderr, "usage: %s LIBRARY GUID RESOURCE_URI STEP IN_REFS OUT_REFS [PARAMETERS]\n", argv[0]);
         return 2;
     }
     void *library = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
@@ -75,18 +101,24 @@ int main(int argc, char **argv) {
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     fmi2Component c = fmi2Instantiate("host", fmi2CoSimulation, argv[2], argv[3], &callbacks,
                                       fmi2False, fmi2True);
-    if (!c) { fprintf(stderr, "fmi2Instantiate failed\n"); return 4; }
+    if (!c) { fprintf(stderr, "fmi2Instantiate failed\n"); stop(4); }
     if (fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) > fmi2Warning ||
-        fmi2EnterInitializationMode(c) > fmi2Warning) return 5;
-    if (!read_line(n_in, in)) { fprintf(stderr, "no inputs\n"); return 6; }
-    if (fmi2SetReal(c, in_refs, n_in, in) > fmi2Warning || fmi2ExitInitializationMode(c) > fmi2Warning ||
-        fmi2GetReal(c, out_refs, n_out, out) > fmi2Warning) return 7;
+        fmi2EnterInitializationMode(c) > fmi2Warning) stop(5);
+    if (argc == 8 && set_parameters(fmi2SetReal, c, argv[7]) > fmi2Warning) stop(5);
+    if (!read_line(n_in, in)) { fprintf(stderr, "no inputs\n"); stop(6); }
+    if (fmi2SetReal(c, in_refs, n_in, in) > fmi2Warning) stop(7);
+    fmi2Status initialized = fmi2ExitInitializationMode(c);
+    if (initialized > fmi2Warning) {
+        fprintf(stderr, "fmi2ExitInitializationMode returned %d\n", (int)initialized);
+        stop(7);
+    }
+    if (fmi2GetReal(c, out_refs, n_out, out) > fmi2Warning) stop(7);
     write_line(n_out, out);
     for (long k = 1; read_line(n_in, in); k++) {
-        if (fmi2SetReal(c, in_refs, n_in, in) > fmi2Warning) return 8;
+        if (fmi2SetReal(c, in_refs, n_in, in) > fmi2Warning) stop(8);
         fmi2Status status = fmi2DoStep(c, (k - 1) * step, step, fmi2True);
-        if (status > fmi2Warning) { fprintf(stderr, "fmi2DoStep failed at step %ld: %d\n", k, (int)status); return 9; }
-        if (fmi2GetReal(c, out_refs, n_out, out) > fmi2Warning) return 10;
+        if (status > fmi2Warning) { fprintf(stderr, "fmi2DoStep failed at step %ld: %d\n", k, (int)status); stop(9); }
+        if (fmi2GetReal(c, out_refs, n_out, out) > fmi2Warning) stop(10);
         write_line(n_out, out);
     }
     fmi2Terminate(c);
