@@ -5,6 +5,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -270,6 +271,29 @@ def test_a_c_host_gets_fmi2error_with_the_message_for_a_bad_parameter_and_a_nan_
     assert run.returncode == 9, run.stderr
     assert "fmi2DoStep failed at step 3: 3" in run.stderr and "input F_meas = nan is invalid" in run.stderr
     assert len(run.stdout.split()) == 3  # the rows before the failure were written
+
+
+def test_an_fmu_moved_to_a_machine_without_its_build_python_uses_the_systems_libpython(built, c_host, tmp_path):
+    import numpy as np_module
+
+    from ehsfmu.build import compile_status_layer
+
+    elsewhere = tmp_path / "build-machine"
+    layer = compile_status_layer(tmp_path, libpython=str(elsewhere / "lib" / "libpython3.11.so.1.0"),
+                                 python=str(elsewhere / "bin" / "python"))
+    fmu = built / "fmus" / "HOSMCController.fmu"
+    feed = "0 1200 0 0 0\n" * 20
+    here = subprocess.run(_c_host_command(c_host, fmu, tmp_path / "here", CONTROLLER_IN, ["Vin", "xhat1"]),
+                          input=feed, capture_output=True, text=True, env=_without_python_environment())
+    assert here.returncode == 0, here.stderr
+    command = _c_host_command(c_host, fmu, tmp_path / "moved", CONTROLLER_IN, ["Vin", "xhat1"])
+    shutil.copy(layer, command[1])
+    # the machine's libpython3.11 is found by its soname; numpy through PYTHONPATH, as Python documents
+    env = dict(_without_python_environment(), LD_LIBRARY_PATH=sysconfig.get_config_var("LIBDIR"),
+               PYTHONPATH=str(Path(np_module.__file__).resolve().parents[1]))
+    moved = subprocess.run(command, input=feed, capture_output=True, text=True, env=env)
+    assert moved.returncode == 0, moved.stderr
+    assert moved.stdout == here.stdout and len(moved.stdout.split()) == 20
 
 
 def test_a_c_host_is_told_when_the_python_runtime_cannot_be_found(built, c_host, tmp_path):

@@ -98,18 +98,18 @@ def complete_model_description(xml_text: bytes, units: dict[str, str]) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def _libpython() -> str:
-    """Path of the shared Python runtime of this interpreter (the layer's default in a C host)."""
-    name = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
-    path = Path(sysconfig.get_config_var("LIBDIR") or "") / name
-    return str(path) if path.is_file() else name or "libpython3.11.so.1.0"
+def _libpython() -> tuple[str, str]:
+    """Path and soname of this interpreter's shared Python runtime (the layer's choice in a C host)."""
+    soname = sysconfig.get_config_var("INSTSONAME") or f"libpython{sysconfig.get_python_version()}.so.1.0"
+    path = Path(sysconfig.get_config_var("LIBDIR") or "") / soname
+    return (str(path) if path.is_file() else soname), soname
 
 
-def compile_status_layer(dest: Path) -> Path | None:
+def compile_status_layer(dest: Path, libpython: str | None = None, python: str | None = None) -> Path | None:
     """Compile the FMI status layer into ``dest``; None (with a warning) where that is impossible.
 
-    The layer records this interpreter's libpython and executable, so that a host
-    without Python runs the FMU in this environment (its numpy).
+    The layer records a libpython and an interpreter, by default this interpreter's,
+    so that a host without Python runs the FMU in this environment (its numpy).
     """
     if not sys.platform.startswith("linux"):
         return None
@@ -122,13 +122,17 @@ def compile_status_layer(dest: Path) -> Path | None:
 
     source = Path(__file__).resolve().parent / "native" / "fmi2_status_layer.c"
     target = Path(dest) / "fmi2_status_layer.so"
+    own_libpython, soname = _libpython()
+    libpython = own_libpython if libpython is None else libpython
+    python = sys.executable if python is None else python
 
     def quoted(text: str) -> str:
         return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
     command = [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall",
                f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-               f"-DEHSFMU_LIBPYTHON={quoted(_libpython())}", f"-DEHSFMU_PYTHON={quoted(sys.executable)}",
+               f"-DEHSFMU_LIBPYTHON={quoted(libpython)}", f"-DEHSFMU_LIBPYTHON_SONAME={quoted(soname)}",
+               f"-DEHSFMU_PYTHON={quoted(python)}",
                str(source), "-o", str(target), "-ldl", "-lpthread"]
     try:
         run = subprocess.run(command, capture_output=True, text=True)

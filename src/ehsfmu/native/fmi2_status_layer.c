@@ -19,16 +19,19 @@
  *    fmi2SetDebugLogging with its categories). pythonfmu itself runs with logging
  *    on so that nothing is lost before this filter.
  * 3. Hosts without Python. When no Python runtime is loaded in the process, the
- *    layer loads the libpython the FMU was built against (or $EHSFMU_LIBPYTHON) and
- *    initializes it as the build environment's interpreter (or $EHSFMU_PYTHON), so
- *    that its site-packages (numpy) are found. No LD_PRELOAD, no PYTHONPATH.
+ *    layer loads the libpython the FMU was built against (or $EHSFMU_LIBPYTHON; if
+ *    the build's file is gone, the system's libpython of that version by its soname)
+ *    and initializes it as the build environment's interpreter (or $EHSFMU_PYTHON;
+ *    if that is gone too, Python's own prefix and PYTHONPATH apply), so that its
+ *    site-packages (numpy) are found. No LD_PRELOAD, no PYTHONPATH.
  *
  * After a discarded doStep, fmi2GetRealStatus(fmi2LastSuccessfulTime) returns the
  * step's start (nothing of the step was kept) and fmi2GetBooleanStatus(fmi2Terminated)
  * returns fmi2False.
  *
- * Build-time definitions: EHSFMU_LIBPYTHON (path of libpython), EHSFMU_PYTHON (path
- * of the interpreter whose environment the FMU uses). Compiled by ehsfmu.build.
+ * Build-time definitions: EHSFMU_LIBPYTHON (path of libpython), EHSFMU_LIBPYTHON_SONAME
+ * (its soname), EHSFMU_PYTHON (path of the interpreter whose environment the FMU uses).
+ * Compiled by ehsfmu.build.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -37,12 +40,16 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 #include <wchar.h>
 
 #include "fmi2Functions.h"
 
 #ifndef EHSFMU_LIBPYTHON
 #define EHSFMU_LIBPYTHON "libpython3.11.so.1.0"
+#endif
+#ifndef EHSFMU_LIBPYTHON_SONAME
+#define EHSFMU_LIBPYTHON_SONAME "libpython3.11.so.1.0"
 #endif
 #ifndef EHSFMU_PYTHON
 #define EHSFMU_PYTHON ""
@@ -116,13 +123,29 @@ static int start_python(void)
         return 1;
     }
     const char *path = getenv("EHSFMU_LIBPYTHON");
-    if (path == NULL || path[0] == '\0') {
+    int chosen = path != NULL && path[0] != '\0';
+    if (!chosen) {
         path = EHSFMU_LIBPYTHON;
     }
-    if (dlopen(path, RTLD_NOW | RTLD_GLOBAL) == NULL) {
+    void *runtime = dlopen(path, RTLD_NOW | RTLD_GLOBAL);
+    if (runtime == NULL && !chosen) {
+        /* The FMU moved to another machine: the system's libpython of the same version. */
+        char first_error[2048];
+        snprintf(first_error, sizeof first_error, "%s", dlerror());
+        runtime = dlopen(EHSFMU_LIBPYTHON_SONAME, RTLD_NOW | RTLD_GLOBAL);
+        if (runtime == NULL) {
+            snprintf(load_error, sizeof load_error,
+                     "no Python runtime in this process, and neither %s (%s) nor %s (%s) can be loaded; set "
+                     "EHSFMU_LIBPYTHON to the path of a libpython3.11.so", path, first_error,
+                     EHSFMU_LIBPYTHON_SONAME, dlerror());
+            return 0;
+        }
+        path = EHSFMU_LIBPYTHON_SONAME;
+    }
+    if (runtime == NULL) {
         snprintf(load_error, sizeof load_error,
                  "no Python runtime in this process and %s cannot be loaded (%s); set EHSFMU_LIBPYTHON "
-                 "to the path of libpython3.11.so", path, dlerror());
+                 "to the path of a libpython3.11.so", path, dlerror());
         return 0;
     }
     int (*is_initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
@@ -136,7 +159,8 @@ static int start_python(void)
     if (!is_initialized()) {
         const char *python = getenv("EHSFMU_PYTHON");
         if (python == NULL || python[0] == '\0') {
-            python = EHSFMU_PYTHON;
+            /* The build's interpreter, if it is still there; else Python's own prefix. */
+            python = access(EHSFMU_PYTHON, X_OK) == 0 ? EHSFMU_PYTHON : "";
         }
         if (python[0] != '\0') {
             /* The interpreter finds its prefix (and a virtual environment's pyvenv.cfg)
