@@ -4,8 +4,9 @@ pythonfmu 0.7.0 writes neither units nor output dependencies. After the build th
 model description is completed here: a ``UnitDefinitions`` element with the SI
 base-unit exponents of every unit used, ``unit=`` on every real variable (from the
 parameter dataclasses and the adapters' signal tables), and empty output
-dependencies (outputs have ``initial="exact"``, so there are no InitialUnknowns) (no output of these FMUs depends directly on an input:
-they are all computed in ``doStep`` or at the end of initialization).
+dependencies: no output of these FMUs depends directly on an input, they are all
+computed in ``doStep`` or at the end of initialization (outputs have
+``initial="exact"``, so there are no InitialUnknowns).
 
 On Linux the FMU's binary is then the project's FMI status layer
 (``native/fmi2_status_layer.c``, compiled here with the system C compiler), with

@@ -219,7 +219,7 @@ class FmuVariables:
         self.slave.log(self.failure, status)
 
     def refuse_step(self) -> bool:
-        """Log why the slave cannot step (failed initialization); returns False (fmi2Discard)."""
+        """Log why the slave cannot step (failed initialization) at error level; returns False."""
         self.slave.log(f"cannot step: initialization failed: {self.failure}", Fmi2Status.error)
         return False
 
