@@ -99,7 +99,6 @@ typedef struct {
     fmi2Component component;        /* pythonfmu's instance */
     fmi2CallbackFunctions host;     /* the importer's callbacks */
     fmi2CallbackFunctions own;      /* ours, handed to pythonfmu */
-    char *instance_name;
     fmi2Boolean logging_on;
     size_t n_categories;
     char **categories;              /* NULL: every category */
@@ -322,11 +321,9 @@ fmi2Component fmi2Instantiate(fmi2String instance_name, fmi2Type type, fmi2Strin
     layer->own.logger = layer_logger;
     layer->own.componentEnvironment = layer;
     layer->logging_on = logging_on;
-    layer->instance_name = strdup(instance_name ? instance_name : "");
     layer->component = inner.instantiate(instance_name, type, guid, resource_location, &layer->own, visible,
                                          fmi2True);
     if (layer->component == NULL) {
-        free(layer->instance_name);
         free(layer);
         return NULL;
     }
@@ -351,7 +348,6 @@ void fmi2FreeInstance(fmi2Component c)
     }
     inner.freeInstance(layer->component);
     free_categories(layer);
-    free(layer->instance_name);
     free(layer);
 }
 
