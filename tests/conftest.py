@@ -1,7 +1,16 @@
-"""Shared fixtures: the project root and the FMUs and SSP built once per session."""
+"""Shared fixtures: the project root and the FMUs and SSP built once per test run.
+
+The suite runs on worker processes (pytest-xdist, ``-n auto`` in ``pyproject.toml``). What
+is expensive to build (every edition's FMUs and packages, the C model library) is built
+once per run, by the first worker that needs it, into the run's shared temporary folder;
+the others wait on a file lock and use it (:func:`shared_folder`).
+"""
 from __future__ import annotations
 
+import fcntl
 import importlib.util
+import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -27,14 +36,33 @@ def root() -> Path:
     return ROOT
 
 
+def shared_folder(tmp_path_factory, name: str, make) -> Path:
+    """The folder ``name`` of this test run, filled once by ``make(folder)``, whichever worker asks first.
+
+    Under pytest-xdist every worker has its own temporary folder inside the run's
+    folder; the shared one sits beside them. A build that failed leaves no mark, so
+    the next worker that asks tries again (and fails the same way, in its own tests).
+    """
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent
+    folder = base / f"shared-{name}"
+    with open(base / f"shared-{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (folder / ".complete").is_file():
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir()
+            make(folder)
+            (folder / ".complete").touch()
+    return folder
+
+
 @pytest.fixture(scope="session")
 def built(tmp_path_factory) -> Path:
-    """A folder with fmus/*.fmu and ssp/*.ssp built from this checkout."""
+    """A folder with fmus/*.fmu and ssp/*.ssp of every edition built from this checkout (once per run)."""
     from ehsfmu.build import build_all
 
-    out = tmp_path_factory.mktemp("built")
-    build_all(ROOT, out=out)
-    return out
+    return shared_folder(tmp_path_factory, "built", lambda out: build_all(ROOT, out=out))
 
 
 @pytest.fixture(scope="session")
@@ -58,19 +86,22 @@ def native_models(tmp_path_factory):
     ``EHSFMU_NATIVE_MODULES=model,integrators,plant`` restricts the build to those files.
     """
     import ctypes
-    import os
 
     from ehsfmu.fmi.native_edition import NativeBuildError, build_model_library, find_compiler
 
     if find_compiler() is None:
         pytest.skip("no C compiler")
     modules = os.environ.get("EHSFMU_NATIVE_MODULES")
+
+    def make(folder: Path) -> None:
+        library = build_model_library(folder, modules=modules.split(",") if modules else None)
+        (folder / "library").write_text(str(library))
+
     try:
-        library = build_model_library(tmp_path_factory.mktemp("native_models"),
-                                      modules=modules.split(",") if modules else None)
+        folder = shared_folder(tmp_path_factory, f"native_models-{modules or 'all'}", make)
     except NativeBuildError as error:
         pytest.fail(str(error))
-    return ctypes.CDLL(str(library))
+    return ctypes.CDLL((folder / "library").read_text())
 
 
 def load_adapter(name: str):
