@@ -23,7 +23,7 @@ _ENTRY_POINTS = {
     "ParameterError": "ehsfmu.cosim.master", "simulate_ssp": "ehsfmu.cosim.master",
     "write_csv": "ehsfmu.cosim.master", "read_ssp": "ehsfmu.cosim.ssp", "SspError": "ehsfmu.cosim.ssp",
     "build_all": "ehsfmu.build", "tracking_metrics": "ehsfmu.studies.metrics",
-    "simulate_closed_loop": "ehsfmu.studies.continuous",
+    "simulate_closed_loop": "ehsfmu.studies.continuous", "PreparedSystem": "ehsfmu.cosim.prepared",
 }
 
 __all__ = ["__version__", *_ENTRY_POINTS]

@@ -59,7 +59,9 @@ class FmuInstance:
         return [getattr(library, name) for name in names]
 
     def bind(self) -> None:
-        """Build the loop's calls: the functions and every argument as ctypes objects."""
+        """Build the loop's calls: the functions and every argument as ctypes objects (once per instantiation)."""
+        if getattr(self, "component", None) == self.fmu.component:
+            return
         self.component = self.fmu.component
         component = ctypes.c_void_p(self.component)
         self._do_step, self._set, self._get = self._loop_functions(*self.LOOP_FUNCTIONS)
@@ -97,9 +99,29 @@ class FmuInstance:
             except Exception:
                 pass
 
+    def terminate(self) -> None:
+        """End the run (fmi2Terminate / fmi3Terminate); the instance may be reset for another (raises on failure)."""
+        self.fmu.terminate()
+
+    def reset(self, t0: float, t_end: float) -> None:
+        """Back to the state right after :meth:`create` (fmi2Reset / fmi3Reset) for a run from ``t0`` to ``t_end``.
+
+        The logger callbacks route messages by instance name, and another system of the same
+        process may have used the name since: this instance takes it back.
+        """
+        _LOGS[self.name] = self.log
+        self.log.clear()
+        path_before = list(sys.path)
+        self.fmu.reset()
+        sys.path[:] = [entry for entry in sys.path if entry in path_before]  # as in create (pythonfmu)
+        self._set_up(t0, t_end)
+
+    def _set_up(self, t0: float, t_end: float) -> None:
+        """What follows instantiation before initialization mode (FMI 2.0: the experiment)."""
+
 
 class Fmi2Instance(FmuInstance):
-    SETTERS = {"Real": "setReal", "Integer": "setInteger", "Boolean": "setBoolean"}
+    SETTERS = {"Real": "setReal", "Integer": "setInteger", "Boolean": "setBoolean", "Enumeration": "setInteger"}
     LOOP_FUNCTIONS = ("fmi2DoStep", "fmi2SetReal", "fmi2GetReal")
 
     def _step_flags(self) -> tuple:
@@ -117,6 +139,9 @@ class Fmi2Instance(FmuInstance):
         # ehsfmu would shadow the installed package for every later import in this process
         # (and in processes spawned from it).
         sys.path[:] = [entry for entry in sys.path if entry in path_before]
+        self._set_up(t0, t_end)
+
+    def _set_up(self, t0: float, t_end: float) -> None:
         self.fmu.setupExperiment(startTime=t0, stopTime=t_end)
 
     def enter_initialization(self, t0: float, t_end: float) -> None:
@@ -131,7 +156,7 @@ class Fmi2Instance(FmuInstance):
 
 
 class Fmi3Instance(FmuInstance):
-    SETTERS = {"Float64": "setFloat64", "Int32": "setInt32", "Boolean": "setBoolean"}
+    SETTERS = {"Float64": "setFloat64", "Int32": "setInt32", "Boolean": "setBoolean", "Enumeration": "setInt64"}
     LOOP_FUNCTIONS = ("fmi3DoStep", "fmi3SetFloat64", "fmi3GetFloat64")
     COUNTS_VALUES = True
 

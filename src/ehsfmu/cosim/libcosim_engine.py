@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .master import CoSimulation, CoSimulationError, ParameterError, _parse_value
+from .master import CoSimulation, CoSimulationError, ParameterError, parse_value
 from .ssp import SspError, read_ssp
 
 __all__ = ["simulate_ssp_libcosim", "libcosim_available"]
@@ -111,7 +111,7 @@ def simulate_ssp_libcosim(ssp, scenario: str | None = None, parameters: dict | N
             if variable is None:
                 raise ParameterError(f"parameter {key!r}: no such component or variable in {Path(ssp).name}")
             kind = _TYPES.get(variable.type, "Real")
-            parsed = _parse_value(kind, value, key) if isinstance(value, str) else value
+            parsed = parse_value(kind, value, key)
             setter = {"Real": execution.real_initial_value, "Integer": execution.integer_initial_value,
                       "Boolean": execution.boolean_initial_value}[kind]
             setter(index[component], variable.reference, parsed)

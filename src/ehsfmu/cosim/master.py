@@ -62,7 +62,8 @@ MAX_ARRAY_BYTES = 4 * 2 ** 30
 
 #: FMI 3.0 variable types by the SSP 1.0 connector type that carries them.
 _SSP_TYPES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Real": "Real", "Integer": "Integer",
-              "Boolean": "Boolean"}
+              "Boolean": "Boolean",
+              "Enumeration": "Enumeration"}
 
 
 class CoSimulationError(RuntimeError):
@@ -117,17 +118,43 @@ def _parse_boolean(text: str) -> bool:
     raise ValueError(text)
 
 
-_PARSERS = {"Real": float, "Integer": int, "Boolean": _parse_boolean}
+_PARSERS = {"Real": float, "Integer": int, "Boolean": _parse_boolean, "Enumeration": int}
 
 
-def _parse_value(kind: str, text: str, label: str):
+def _exact_value(kind: str, value, label: str):
+    """A number given for a variable of FMI type ``kind``: Integer and Enumeration take whole numbers,
+    Boolean true/false or 0/1, Real any number; anything else is a ParameterError."""
+    if kind == "Real":
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+    elif kind == "Boolean":
+        if isinstance(value, bool) or (isinstance(value, (int, float)) and value in (0, 1)):
+            return bool(value)
+    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        if isinstance(value, int) or (math.isfinite(value) and value == int(value)):
+            return int(value)
+    elif isinstance(value, bool):
+        return int(value)
+    raise ParameterError(f"{label} = {value!r} is not a valid {kind}")
+
+
+def parse_value(kind: str, value, label: str):
+    """``value`` (text, or a Python number) as a value of the FMI type ``kind``; ParameterError if it is not one.
+
+    ``kind`` is the model description's type (FMI 3.0 names map to FMI 2.0 ones): Real, Integer,
+    Boolean (``true``/``false``/``1``/``0``) or Enumeration (an item's number).
+    """
     kind = _SSP_TYPES.get(kind, kind)
     if kind not in _PARSERS:
         raise ParameterError(f"{label}: unsupported type {kind}")
+    if not isinstance(value, str):
+        if hasattr(value, "item"):  # a numpy scalar
+            value = value.item()
+        return _exact_value(kind, value, label)
     try:
-        return _PARSERS[kind](text)
+        return _PARSERS[kind](value.strip())
     except ValueError:
-        raise ParameterError(f"{label} = {text!r} is not a valid {kind}") from None
+        raise ParameterError(f"{label} = {value!r} is not a valid {kind}") from None
 
 
 class _DeferredInterrupt:
@@ -272,6 +299,11 @@ class CoSimulation:
         return description, unzipped, variables
 
     def _check_parameters(self):
+        self._check_connections()
+        self._assignments = self._scenario_assignments()
+        self._override(self._assignments, self.parameters)
+
+    def _check_connections(self):
         for c in self.system.connections:
             start_type = _ssp_type(self._model_descriptions[c.start_element][2][c.start_connector])
             end_type = _ssp_type(self._model_descriptions[c.end_element][2][c.end_connector])
@@ -279,28 +311,35 @@ class CoSimulation:
                 raise SspError(f"connection {c.start_element}.{c.start_connector} ({start_type}) -> "
                                f"{c.end_element}.{c.end_connector} ({end_type}): only Real-to-Real "
                                "connections are supported")
-        self._assignments = {c.name: {} for c in self.system.components}
+
+    def _scenario_assignments(self) -> dict:
+        """Per component ``{name: (variable, value)}`` of the SSD's bindings and the scenario."""
+        assignments = {c.name: {} for c in self.system.components}
         for component in self.system.components:
             for name, (kind, text) in component.parameters.items():
-                self._assign(component.name, name, text, f"scenario {self.system.scenario}: {component.name}.{name}")
-        for key, value in self.parameters.items():
-            if "." not in key:
+                self._assign(assignments, component.name, name, text,
+                             f"scenario {self.system.scenario}: {component.name}.{name}")
+        return assignments
+
+    def _override(self, assignments: dict, parameters: dict) -> None:
+        """Add ``{"component.variable": value}`` to ``assignments``; ParameterError for a bad one."""
+        for key, value in parameters.items():
+            if not isinstance(key, str) or "." not in key:
                 raise ParameterError(f"parameter {key!r}: expected component.variable")
             component, name = key.split(".", 1)
-            if component not in self._assignments:
+            if component not in assignments:
                 raise ParameterError(f"parameter {key!r}: no component {component!r} (components: "
-                                     f"{', '.join(self._assignments)})")
-            self._assign(component, name, value, key)
+                                     f"{', '.join(assignments)})")
+            self._assign(assignments, component, name, value, key)
 
-    def _assign(self, component, name, value, label):
+    def _assign(self, assignments, component, name, value, label):
         variables = self._model_descriptions[component][2]
         variable = variables.get(name)
         if variable is None or variable.causality not in ("parameter", "input"):
             choices = sorted(v.name for v in variables.values() if v.causality in ("parameter", "input"))
             raise ParameterError(f"{label}: {component} has no parameter or input {name!r} "
                                  f"(it has: {', '.join(choices)})")
-        self._assignments[component][name] = (variable, _parse_value(variable.type, value, label)
-                                              if isinstance(value, str) else value)
+        assignments[component][name] = (variable, parse_value(variable.type, value, label))
 
     @property
     def columns(self) -> list[str]:
@@ -370,12 +409,11 @@ class CoSimulation:
         if algorithm not in ALGORITHMS:
             raise ValueError(f"algorithm {algorithm!r}: choose one of {', '.join(ALGORITHMS)}")
         columns = ["time", *self.columns]
-        row = np.zeros(len(columns))
-        block = np.empty((min(BLOCK_ROWS, grid.n + 1), len(columns)))
-        order = (gauss_seidel_order(self.system) if algorithm == "gauss-seidel"
-                 else [c.name for c in self.system.components])
+        row, block = self._buffers(grid)
+        order = self._order(algorithm)
         opened = []
         instances = {}
+        completed = False
         try:
             _interrupted.defer()
             for sink in sinks:
@@ -388,16 +426,29 @@ class CoSimulation:
                 self._compiled_step_loop(compiled, row, block, grid, sinks, progress)
             else:
                 self._step_loop(plans, algorithm == "gauss-seidel", row, block, grid, sinks, progress)
+            completed = True
         finally:
             try:
-                self._finish(instances, opened)
+                self._finish(instances, opened, completed)
             finally:
                 _interrupted.restore()
 
-    def _instantiate(self, row: np.ndarray, grid: TimeGrid) -> dict:
-        """Phase 1: one instance per component, with views of its connectors in ``row``."""
+    def _buffers(self, grid: TimeGrid):
+        """The row buffer (every connector, ``time`` first) and the block of rows for the sinks."""
+        width = len(self.columns) + 1
+        return np.zeros(width), np.empty((min(BLOCK_ROWS, grid.n + 1), width))
+
+    def _order(self, algorithm: str) -> list[str]:
+        return (gauss_seidel_order(self.system) if algorithm == "gauss-seidel"
+                else [c.name for c in self.system.components])
+
+    def _instantiate(self, row: np.ndarray, grid: TimeGrid, instances: dict | None = None) -> dict:
+        """Phase 1: one instance per component, with views of its connectors in ``row``, into ``instances``.
+
+        ``instances`` is filled as they are created, so the caller can free those created before a failure.
+        """
         column_of = {name: j for j, name in enumerate(self.columns, start=1)}
-        instances = {}
+        instances = {} if instances is None else instances
         for component in self.system.components:
             description, unzipped, variables = self._model_descriptions[component.name]
             inputs, outputs = component.connector_names("input"), component.connector_names("output")
@@ -552,8 +603,8 @@ class CoSimulation:
             if k == n_steps:
                 return
 
-    def _finish(self, instances: dict, sinks) -> None:
-        """Phase 4: terminate and free every instance, close the sinks."""
+    def _finish(self, instances: dict, sinks, completed: bool = True) -> None:
+        """Phase 4: terminate and free every instance, close the sinks (``completed``: the run ended well)."""
         for instance in instances.values():
             instance.terminate_and_free()
         for sink in sinks:
