@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ArraySink", "CsvSink", "ParquetSink", "Decimated", "file_sink", "write_csv", "structured"]
+__all__ = ["ArraySink", "CsvSink", "RowText", "ParquetSink", "Decimated", "file_sink", "write_csv", "structured"]
 
 
 def structured(plain: np.ndarray, columns: list[str]) -> np.ndarray:
@@ -44,7 +44,12 @@ class ArraySink:
 
 
 class CsvSink:
-    """Streams rows to a CSV file: header ``time,component.connector,...``, full float precision."""
+    """Streams rows to a CSV file: header ``time,component.connector,...``, every value as ``"%.17g" % value``.
+
+    Seventeen significant digits read back to the same double. The text is made by the compiled
+    formatter of ``rowtext.c`` where the compiled library exists (the same bytes, tested), else by
+    Python's ``%`` formatting.
+    """
 
     def __init__(self, path):
         self.path = Path(path)
@@ -52,18 +57,89 @@ class CsvSink:
 
     def open(self, columns: list[str]) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "w", newline="")
-        self._file.write(",".join(columns) + "\n")
-        self._format = ",".join(["%.17g"] * len(columns)) + "\n"
+        self._file = open(self.path, "wb")
+        self._file.write((",".join(columns) + "\n").encode())
+        self._text = RowText.create()
 
     def consume(self, steps: np.ndarray, rows: np.ndarray) -> None:
         if len(rows):
-            # one formatting call per block: the text of a row is written whole or not at all
-            self._file.write((self._format * len(rows)) % tuple(rows.ravel().tolist()))
+            # one write per block: the text of a row is written whole or not at all
+            self._file.write(self._text.format(rows))
             self.rows += len(rows)
 
     def close(self) -> None:
         self._file.close()
+
+
+def _powers_of_ten(first: int, last: int):
+    """``10^k = (high 2^64 + low) 2^shift`` with ``2^127 <= high 2^64 + low < 2^128``, rounded down, exactly."""
+    highs, lows, shifts = [], [], []
+    for k in range(first, last + 1):
+        if k >= 0:
+            value = 10 ** k
+            shift = value.bit_length() - 128
+            mantissa = value >> shift if shift >= 0 else value << -shift
+        else:
+            shift = -((10 ** -k).bit_length() + 127)  # 2^-shift / 10^-k lies in [2^127, 2^128)
+            mantissa = (1 << -shift) // 10 ** -k
+            if mantissa >= 1 << 128:
+                mantissa, shift = mantissa >> 1, shift + 1
+        highs.append(mantissa >> 64)
+        lows.append(mantissa & (2 ** 64 - 1))
+        shifts.append(shift)
+    return highs, lows, shifts
+
+
+class RowText:
+    """Rows of doubles as CSV lines, ``"%.17g"`` each: compiled (``rowtext.c``) or, without it, in Python."""
+
+    FIRST_POWER, LAST_POWER = -300, 345  # 10^k for the decimal exponents of every double
+    _shared: list = []
+
+    def __init__(self, lib=None):
+        self.lib = lib
+        if lib is not None:
+            import ctypes
+
+            highs, lows, shifts = _powers_of_ten(self.FIRST_POWER, self.LAST_POWER)
+            n = len(highs)
+
+            class Powers(ctypes.Structure):
+                _fields_ = [("high", ctypes.POINTER(ctypes.c_uint64)), ("low", ctypes.POINTER(ctypes.c_uint64)),
+                            ("shift", ctypes.POINTER(ctypes.c_int)), ("first_power", ctypes.c_int),
+                            ("n", ctypes.c_int)]
+
+            self._arrays = ((ctypes.c_uint64 * n)(*highs), (ctypes.c_uint64 * n)(*lows), (ctypes.c_int * n)(*shifts))
+            self._powers = Powers(*self._arrays, self.FIRST_POWER, n)
+            self._powers_address = ctypes.addressof(self._powers)
+        self._buffer = bytearray()
+
+    @classmethod
+    def create(cls) -> "RowText":
+        """The formatter of this process (the compiled one where :func:`ehsfmu.cosim.stepper.library` exists)."""
+        if not cls._shared:
+            from . import stepper
+
+            cls._shared.append(cls(stepper.library()))
+        return cls._shared[0]
+
+    def format(self, rows: np.ndarray):
+        """The CSV lines of the 2-D float64 array ``rows`` (bytes, or a view valid until the next call)."""
+        rows = np.ascontiguousarray(rows, dtype=np.float64)
+        n_rows, n_columns = rows.shape
+        if self.lib is None:
+            line = ",".join(["%.17g"] * n_columns) + "\n"
+            return ((line * n_rows) % tuple(rows.ravel().tolist())).encode()
+        import ctypes
+
+        capacity = self.lib.ehsfmu_rows_capacity(n_rows, n_columns)
+        if len(self._buffer) < capacity:
+            self._buffer = bytearray(capacity)
+        target = (ctypes.c_char * len(self._buffer)).from_buffer(self._buffer)
+        length = self.lib.ehsfmu_format_rows(rows.ctypes.data, n_rows, n_columns, self._powers_address,
+                                             ctypes.addressof(target))
+        del target
+        return memoryview(self._buffer)[:length]
 
 
 class ParquetSink:

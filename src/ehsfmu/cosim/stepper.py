@@ -25,6 +25,8 @@ from pathlib import Path
 __all__ = ["CompiledLoop", "library", "suits"]
 
 SOURCE = Path(__file__).resolve().parent / "stepper.c"
+#: Compiled into the same library: the CSV text of rows (:mod:`ehsfmu.cosim.results`).
+SOURCES = (SOURCE, SOURCE.parent / "rowtext.c")
 FLAGS = ("-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off",
          "-fno-fast-math")
 _LIBRARY: list = []
@@ -63,7 +65,7 @@ def library():
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     path = None
     if compiler is not None and os.environ.get("EHSFMU_PYTHON_LOOP") is None:
-        source = SOURCE.read_bytes()
+        source = b"".join(path.read_bytes() for path in SOURCES)
         digest = hashlib.sha256(source + " ".join(FLAGS).encode()).hexdigest()[:16]
         cache = Path(tempfile.gettempdir()) / f"ehsfmu-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
         path = cache / f"stepper-{digest}.so"
@@ -76,6 +78,11 @@ def library():
         lib.ehsfmu_step_block.argtypes = [ctypes.POINTER(_Instance), ctypes.c_size_t, ctypes.c_int,
                                           ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_double,
                                           ctypes.c_double, ctypes.c_long, ctypes.c_long, ctypes.POINTER(_Failure)]
+        lib.ehsfmu_rows_capacity.restype = ctypes.c_size_t
+        lib.ehsfmu_rows_capacity.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
+        lib.ehsfmu_format_rows.restype = ctypes.c_size_t
+        lib.ehsfmu_format_rows.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_size_t, ctypes.c_void_p,
+                                           ctypes.c_void_p]
     _LIBRARY.append(lib)
     return lib
 
@@ -84,7 +91,8 @@ def _compile(compiler: str, cache: Path, path: Path) -> Path | None:
     cache.mkdir(parents=True, exist_ok=True)
     partial = path.with_suffix(f".{os.getpid()}.tmp")
     try:
-        run = subprocess.run([compiler, *FLAGS, str(SOURCE), "-o", str(partial)], capture_output=True, text=True)
+        run = subprocess.run([compiler, *FLAGS, *map(str, SOURCES), "-o", str(partial), "-lm"], capture_output=True,
+                             text=True)
     except OSError:
         return None
     if run.returncode != 0:
