@@ -90,6 +90,8 @@ def _build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--perturb", action="append", default=[], metavar="COMPONENT.PARAM=P%",
                        help="uniform relative perturbation of a parameter around its nominal value (repeatable)")
     sweep.add_argument("--seed", type=int, default=0, help="seed of the Monte-Carlo draws (default 0)")
+    sweep.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
+                       metavar="COMPONENT.PARAM=V", help="a parameter held fixed in every run (repeatable)")
     where = sweep.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes")
     where.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://host:8786")
@@ -283,7 +285,9 @@ def _compare(args) -> int:
 
 
 def _sweep(args) -> int:
+    from .cosim.master import ParameterError
     from .cosim.ssp import SspError
+    from .studies.pool import release_prepared
     from .studies.sweep import build_study, parse_grid, parse_perturbation, plot_study, run_study, write_rows
 
     if not args.ssp.is_file():
@@ -292,9 +296,14 @@ def _sweep(args) -> int:
         raise ValueError(f"--workers {args.workers}: allowed range >= 1")
     if args.monte_carlo < 0:
         raise ValueError(f"--monte-carlo {args.monte_carlo}: allowed range >= 0")
-    grid = [parse_grid(text) for text in args.grid]
-    study = build_study(args.ssp, args.scenario, grid, args.monte_carlo,
-                        [parse_perturbation(text) for text in args.perturb], args.seed, args.step, args.stop)
+    try:  # every name and value checked against the package before any run: a usage error
+        grid = [parse_grid(text) for text in args.grid]
+        study = build_study(args.ssp, args.scenario, grid, args.monte_carlo,
+                            [parse_perturbation(text) for text in args.perturb], args.seed, args.step, args.stop,
+                            fixed=dict(args.assignments))
+    except (ParameterError, ValueError) as error:
+        print(f"ehsfmu sweep: error: {' '.join(str(error).split())}", file=sys.stderr)
+        return 2
     finished = []
     try:
         rows = run_study(study, workers=args.workers, scheduler=args.scheduler, on_row=finished.append,
@@ -305,12 +314,18 @@ def _sweep(args) -> int:
         print(f"\nehsfmu sweep: interrupted: {len(rows)} of {len(study.runs)} runs finished, written to "
               f"{args.output}", file=sys.stderr)
         return 130
+    finally:
+        release_prepared()
     write_rows(rows, args.output)
     failed = sum(r["status"] != "ok" for r in rows)
     print(f"{len(rows)} runs, {failed} failed: {args.output}")
     if args.plot is not None:
         plot_study(rows, study, args.plot, [name for name, _ in grid], args.monte_carlo)
         print(args.plot)
+    if rows and failed == len(rows):
+        first = next(r["error"] for r in rows if r["status"] != "ok")
+        print(f"ehsfmu sweep: error: every run failed; the first: {first}", file=sys.stderr)
+        return 1
     return 0
 
 

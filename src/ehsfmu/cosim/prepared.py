@@ -157,6 +157,13 @@ class PreparedSystem(CoSimulation):
         return tunables
 
     @property
+    def columns(self) -> list[str]:
+        """Recorded columns, as :attr:`CoSimulation.columns` (the same for every scenario of the package)."""
+        if getattr(self, "_columns", None) is None:
+            self._columns = CoSimulation.columns.fget(self)
+        return self._columns
+
+    @property
     def tunables(self) -> list[Tunable]:
         """Every parameter and input of every component, in SSD and model-description order."""
         return list(self._tunables)
@@ -180,6 +187,19 @@ class PreparedSystem(CoSimulation):
             for name, (variable, value) in values.items():
                 _check_declared_range(f"{component}.{name}", variable, value)
         return assignments
+
+    def check(self, parameters: dict) -> dict:
+        """``{"component.variable": value}`` with each value of its variable's FMI type, as a run would use it.
+
+        Raises ParameterError (one line) for an unknown name, a value not of the variable's type or
+        outside a declared range; touches no FMU.
+        """
+        assignments = self._with(parameters)
+        typed = {}
+        for key in parameters:
+            component, name = key.split(".", 1)
+            typed[key] = assignments[component][name][1]
+        return typed
 
     def run(self, parameters: dict | None = None, step: float | None = None, stop: float | None = None,
             output_interval: float | None = None, sinks=(), progress=None, algorithm: str = "gauss-seidel",

@@ -12,8 +12,9 @@ from pathlib import Path
 from typing import NamedTuple
 
 from .controllers import controller_kind
-from ..cosim.master import CoSimulation, CoSimulationError, ParameterError
+from ..cosim.master import CoSimulationError, ParameterError
 from .metrics import TrackingMetrics, tracking_metrics
+from .pool import prepared
 from ..cosim.ssp import SspError, read_ssp
 
 __all__ = ["ComparisonRow", "parse_system", "compare_systems", "comparison_markdown", "write_comparison"]
@@ -54,7 +55,9 @@ def compare_systems(ssps, scenario: str | None = None, step: float | None = None
     """Co-simulate every package of ``ssps`` and compute its metrics.
 
     An entry of ``ssps`` is a path or ``(path, overrides)``; its overrides apply after
-    the common ``overrides``, and the row's name shows them.
+    the common ``overrides``, and the row's name shows them. Each package is prepared once per
+    process (:func:`ehsfmu.studies.pool.prepared`) and stays so for later comparisons;
+    :func:`ehsfmu.studies.pool.release_prepared` frees them.
     """
     rows = []
     for entry in ssps:
@@ -64,8 +67,7 @@ def compare_systems(ssps, scenario: str | None = None, step: float | None = None
             log(f"co-simulating {name} ...")
         controller = _controller_name(ssp)
         try:
-            with CoSimulation(ssp, scenario, {**(overrides or {}), **own}) as cosim:
-                result = cosim.run(step=step, stop=stop)
+            result = prepared(ssp, scenario).run(parameters={**(overrides or {}), **own}, step=step, stop=stop)
         except (CoSimulationError, ParameterError, SspError, ValueError) as error:
             rows.append(ComparisonRow(name, controller, None, " ".join(str(error).split())))
             continue

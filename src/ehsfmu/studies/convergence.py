@@ -18,8 +18,8 @@ import numpy as np
 
 from .continuous import simulate_closed_loop
 from ..models.disturbance import disturbance_signal
-from ..cosim.master import CoSimulationError, simulate_ssp
-from .pool import Failed, run_tasks
+from ..cosim.master import CoSimulationError
+from .pool import Failed, prepared, release_prepared, run_tasks
 from .scenarios import scenario_parameters
 
 __all__ = ["DEFAULT_STEPS", "ConvergenceRow", "convergence_study", "convergence_table", "plot_convergence"]
@@ -47,7 +47,7 @@ def _errors(time, reference, force, window):
 
 def _cosimulated(ssp, scenario, parameters, gamma_value, step, stop, window) -> ConvergenceRow:
     try:
-        result = simulate_ssp(ssp, scenario, parameters, step=step, stop=stop)
+        result = prepared(ssp, scenario).run(parameters=parameters, step=step, stop=stop)
     except CoSimulationError as error:
         reason = str(error).split(": ", 2)[-1].split(":")[0]
         return ConvergenceRow(gamma_value, step, math.nan, math.nan, "failed",
@@ -81,7 +81,10 @@ def convergence_study(ssp, scenario=None, steps=DEFAULT_STEPS, stop: float = 5.0
         tasks.append((_continuous, (chosen, gamma_value, stop, window)))
     if log:
         log(f"{len(tasks)} runs (steps {', '.join(f'{s:g}' for s in steps)} s and the continuous limit) ...")
-    rows = run_tasks(tasks, workers, description="convergence")
+    try:
+        rows = run_tasks(tasks, workers, description="convergence")
+    finally:
+        release_prepared()
     failed = [row for row in rows if isinstance(row, Failed)]
     if failed:
         raise RuntimeError(f"a convergence run failed: {failed[0].error}")

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from .progress import progress_bar
 
-__all__ = ["Failed", "run_tasks", "fork_pool", "default_workers"]
+__all__ = ["Failed", "run_tasks", "fork_pool", "default_workers", "prepared", "release_prepared"]
 
 
 @dataclass(frozen=True)
@@ -23,6 +23,46 @@ class Failed:
     """The outcome of a task that raised: the exception's type and message."""
 
     error: str
+
+
+_PREPARED: dict = {}
+
+
+def prepared(ssp, scenario: str | None = None, package: bytes | None = None):
+    """The :class:`~ehsfmu.cosim.prepared.PreparedSystem` of ``ssp`` and ``scenario`` in this process, kept for reuse.
+
+    One per package file (its path, size and modification time) and process: a worker prepares
+    the package at its first run and reuses it for every later run, of any scenario. ``package``:
+    the package's bytes (a dask task, whose worker may not see the file), kept in a file of the process.
+    """
+    from ..cosim.prepared import PreparedSystem
+
+    if package is not None:
+        import hashlib
+        import tempfile
+        from pathlib import Path
+
+        key = (os.getpid(), "bytes", hashlib.sha256(package).hexdigest())
+        if key not in _PREPARED:
+            folder = Path(tempfile.mkdtemp(prefix="ehsfmu_package_"))
+            path = folder / (Path(str(ssp)).name or "package.ssp")
+            path.write_bytes(package)
+            _PREPARED[key] = PreparedSystem(path)
+    else:
+        if not os.path.isfile(ssp):
+            return PreparedSystem(ssp, scenario)  # raises the package's own error (SspError)
+        stat = os.stat(ssp)
+        key = (os.getpid(), os.path.realpath(ssp), stat.st_size, stat.st_mtime_ns)
+        if key not in _PREPARED:
+            _PREPARED[key] = PreparedSystem(ssp)
+    return _PREPARED[key].scenario(scenario)
+
+
+def release_prepared() -> None:
+    """Close the prepared systems of this process (those inherited from a parent process are left alone)."""
+    for key in [key for key in _PREPARED if key[0] == os.getpid()]:
+        _PREPARED.pop(key).close()
+    _PREPARED.clear()
 
 
 def default_workers() -> int:

@@ -10,12 +10,20 @@ to one SSP package and scenario through the same master as ``ehsfmu simulate``:
   ``numpy.random.Generator`` seeded with ``seed``, drawn in the parent before any run, so
   the same seed gives the same table whatever executes it.
 
+Values take the FMI type of their variable from the model description (Real, Integer, Boolean,
+Enumeration): ``--grid controller.disturbance_rejection=0,1,2`` gives whole numbers,
+``--grid controller.saturate_output=false,true`` booleans. Every name and value, and the fixed
+parameters of ``--set``, are checked against the package before any run: a study never starts
+with a parameter no FMU has.
+
 Each run gives one row: its parameters, the metrics of :mod:`ehsfmu.studies.metrics` (max |e| and
 RMS e after 2 s, time into ±1 %, peak |Vin|, total variation of Vin) and a status
 (``ok``, or ``failed`` with the error). A failed or diverged run is a row, never the end
 of the study.
 
-Executors. pythonfmu FMUs live per process, so runs go to worker processes: a local pool
+Executors. Every process prepares the package once (:func:`ehsfmu.studies.pool.prepared`: read,
+extracted, instantiated) and resets the instances between its runs. pythonfmu FMUs live per
+process, so runs go to worker processes: a local pool
 (``fork`` start method: workers end with ``os._exit`` and skip the FMU binary's teardown)
 or the workers of a dask.distributed scheduler, to which the package travels as bytes
 with each task. Dask workers must run one task at a time (``--nthreads 1``): the FMUs
@@ -27,7 +35,6 @@ import csv
 import itertools
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,7 +51,10 @@ METRIC_COLUMNS = ("max_error", "rms_error", "time_into_1pct", "peak_vin", "total
 
 @dataclass
 class Study:
-    """The runs of a study: package, scenario, step, stop and one override dict per run."""
+    """The runs of a study: package, scenario, step, stop and one override dict per run.
+
+    ``fixed`` holds the parameters every run shares (``--set``), applied before each run's own.
+    """
 
     ssp: Path
     scenario: str | None
@@ -52,6 +62,7 @@ class Study:
     step: float | None = None
     stop: float | None = None
     parameters: list[str] = field(default_factory=list)
+    fixed: dict = field(default_factory=dict)
 
 
 def _number(text: str, what: str) -> float:
@@ -64,13 +75,27 @@ def _number(text: str, what: str) -> float:
     return value
 
 
-def parse_grid(text: str) -> tuple[str, list[float]]:
-    """``component.param=v1,v2,...`` → name and values."""
+def _grid_value(text: str, what: str):
+    """A number where the text is one, else the text itself (``true``, an enumeration's number ...)."""
+    try:
+        value = float(text)
+    except ValueError:
+        return text
+    if not math.isfinite(value):
+        raise ValueError(f"{what}: {text!r} is not finite")
+    return value
+
+
+def parse_grid(text: str) -> tuple[str, list]:
+    """``component.param=v1,v2,...`` → name and values (numbers, or text such as ``true``).
+
+    The values get their variable's FMI type in :func:`build_study`.
+    """
     name, sep, values = text.partition("=")
     name = name.strip()
     if not sep or "." not in name or not values.strip():
         raise ValueError(f"--grid {text!r}: expected component.param=value1,value2,...")
-    return name, [_number(v.strip(), f"--grid {name}") for v in values.split(",") if v.strip()]
+    return name, [_grid_value(v.strip(), f"--grid {name}") for v in values.split(",") if v.strip()]
 
 
 def parse_perturbation(text: str) -> tuple[str, float]:
@@ -86,37 +111,53 @@ def parse_perturbation(text: str) -> tuple[str, float]:
     return name, fraction
 
 
-def _nominal_values(ssp, scenario, names) -> dict[str, float]:
-    from ..cosim.master import CoSimulation
+def _typed(system, option: str, name: str, values: list) -> list:
+    """``values`` of ``name`` as its variable's FMI type; ParameterError naming the option otherwise."""
+    from ..cosim.master import ParameterError
 
-    with CoSimulation(ssp, scenario) as cosim:
-        values = {}
-        for name in names:
-            component, _, variable = name.partition(".")
-            try:
-                description = cosim._model_descriptions[component][2]
-            except KeyError:
-                raise ValueError(f"--perturb {name}: no component {component!r}") from None
-            if variable not in description:
-                raise ValueError(f"--perturb {name}: {component} has no parameter {variable!r}")
-            bound = cosim._assignments[component].get(variable)
-            start = bound[1] if bound is not None else description[variable].start
-            values[name] = float(start)
+    try:
+        return [system.check({name: value})[name] for value in values]
+    except ParameterError as error:
+        raise ParameterError(f"{option} {error}") from None
+
+
+def _nominal_values(system, names) -> dict[str, float]:
+    """The scenario's value (else the start value) of each perturbed parameter; Real ones only."""
+    from ..cosim.master import ParameterError
+
+    tunables = {t.key: t for t in system.tunables}
+    values = {}
+    for name in names:
+        _typed(system, "--perturb", name, [tunables[name].value if name in tunables else 0.0])
+        tunable = tunables[name]
+        if tunable.type != "Real":
+            raise ParameterError(f"--perturb {name}: an {tunable.type} parameter; only Real ones can be perturbed "
+                                 "(give its values with --grid)")
+        values[name] = float(tunable.value)
     return values
 
 
 def build_study(ssp, scenario=None, grid=(), monte_carlo: int = 0, perturbations=(), seed: int = 0,
-                step=None, stop=None) -> Study:
-    """The runs of a grid (``[(name, values)]``) times ``monte_carlo`` perturbed samples."""
+                step=None, stop=None, fixed: dict | None = None) -> Study:
+    """The runs of a grid (``[(name, values)]``) times ``monte_carlo`` perturbed samples.
+
+    Every name and value (grid, perturbed, ``fixed``) is checked against the package first, and the
+    values take their variable's FMI type: ParameterError (one line) before any run otherwise.
+    """
+    from .pool import prepared
+
     grid = list(grid)
-    names = [name for name, _ in grid]
-    points = [dict(zip(names, combination)) for combination in itertools.product(*(v for _, v in grid))] or [{}]
     perturbations = list(perturbations)
     if perturbations and monte_carlo < 1:
         raise ValueError("--perturb needs --monte-carlo N with N >= 1")
+    system = prepared(ssp, scenario)
+    fixed = {name: _typed(system, "--set", name, [value])[0] for name, value in dict(fixed or {}).items()}
+    grid = [(name, _typed(system, "--grid", name, list(values))) for name, values in grid]
+    names = [name for name, _ in grid]
+    points = [dict(zip(names, combination)) for combination in itertools.product(*(v for _, v in grid))] or [{}]
     runs = []
     if monte_carlo:
-        nominal = _nominal_values(ssp, scenario, [name for name, _ in perturbations])
+        nominal = _nominal_values(system, [name for name, _ in perturbations])
         generator = np.random.default_rng(seed)
         for point in points:
             for _ in range(monte_carlo):
@@ -126,24 +167,19 @@ def build_study(ssp, scenario=None, grid=(), monte_carlo: int = 0, perturbations
                 runs.append(run)
     else:
         runs = points
-    return Study(Path(ssp), scenario, runs, step, stop, names + [name for name, _ in perturbations])
+    shown = [name for name in fixed if name not in names] + names + [name for name, _ in perturbations]
+    return Study(Path(ssp), scenario, runs, step, stop, shown, fixed)
 
 
 def run_one(ssp: str, scenario, overrides: dict, step, stop, package: bytes | None = None) -> dict:
-    """Co-simulate one run and return its metrics and status (never raises for a failed run)."""
-    from ..cosim.master import CoSimulation, CoSimulationError, ParameterError
-    from .metrics import tracking_metrics
+    """Co-simulate one run on this process's prepared package; its metrics and status (never raises for a failed run)."""
+    from ..cosim.master import CoSimulationError, ParameterError
     from ..cosim.ssp import SspError
+    from .metrics import tracking_metrics
+    from .pool import prepared
 
-    cleanup = None
-    if package is not None:
-        handle, name = tempfile.mkstemp(suffix=".ssp", prefix="ehsfmu_sweep_")
-        with os.fdopen(handle, "wb") as target:
-            target.write(package)
-        ssp, cleanup = name, name
     try:
-        with CoSimulation(ssp, scenario, dict(overrides)) as cosim:
-            result = cosim.run(step=step, stop=stop)
+        result = prepared(ssp, scenario, package).run(parameters=dict(overrides), step=step, stop=stop)
         metrics = tracking_metrics(result["time"], result["reference.F_ref"], result["plant.F"],
                                    result["controller.Vin"])
         if not math.isfinite(metrics.max_error):
@@ -151,13 +187,14 @@ def run_one(ssp: str, scenario, overrides: dict, step, stop, package: bytes | No
         return {**{c: getattr(metrics, c) for c in METRIC_COLUMNS}, "status": "ok", "error": ""}
     except (CoSimulationError, ParameterError, SspError, ValueError, ArithmeticError) as error:
         return {**{c: math.nan for c in METRIC_COLUMNS}, "status": "failed", "error": " ".join(str(error).split())}
-    finally:
-        if cleanup:
-            os.unlink(cleanup)
 
 
 def _row(index: int, overrides: dict, outcome: dict, names) -> dict:
     return {"run": index, **{n: overrides.get(n, "") for n in names}, **outcome}
+
+
+def _parameters_of(study: Study, index: int) -> dict:
+    return {**study.fixed, **study.runs[index]}
 
 
 def run_study(study: Study, workers: int = 1, scheduler: str | None = None, on_row=None,
@@ -176,7 +213,7 @@ def run_study(study: Study, workers: int = 1, scheduler: str | None = None, on_r
     def finish(index, outcome):
         if isinstance(outcome, Failed):
             outcome = {**{c: math.nan for c in METRIC_COLUMNS}, "status": "failed", "error": outcome.error}
-        row = _row(index, study.runs[index], outcome, names)
+        row = _row(index, _parameters_of(study, index), outcome, names)
         rows[index] = row
         if on_row:
             on_row(row)
@@ -185,8 +222,8 @@ def run_study(study: Study, workers: int = 1, scheduler: str | None = None, on_r
         with progress_bar(len(study.runs), "sweep", unit="run", stream=progress_stream) as bar:
             _run_on_dask(study, scheduler, lambda index, outcome: (finish(index, outcome), bar.update(1)))
     else:
-        run_tasks([(run_one, (str(study.ssp), study.scenario, overrides, study.step, study.stop))
-                   for overrides in study.runs], workers, on_done=finish, description="sweep",
+        run_tasks([(run_one, (str(study.ssp), study.scenario, _parameters_of(study, i), study.step, study.stop))
+                   for i in range(len(study.runs))], workers, on_done=finish, description="sweep",
                   stream=progress_stream)
     return [rows[i] for i in sorted(rows)]
 
@@ -198,9 +235,9 @@ def _run_on_dask(study: Study, scheduler, finish) -> None:
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
     try:
         shared = client.scatter(package, broadcast=True)
-        futures = {client.submit(run_one, study.ssp.name, study.scenario, overrides, study.step, study.stop,
-                                 shared, pure=False, key=f"ehsfmu-run-{i}-{os.getpid()}"): i
-                   for i, overrides in enumerate(study.runs)}
+        futures = {client.submit(run_one, study.ssp.name, study.scenario, _parameters_of(study, i), study.step,
+                                 study.stop, shared, pure=False, key=f"ehsfmu-run-{i}-{os.getpid()}"): i
+                   for i in range(len(study.runs))}
         try:
             for future in as_completed(futures):
                 try:
