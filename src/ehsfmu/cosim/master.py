@@ -379,7 +379,7 @@ class CoSimulation:
             raise ValueError(f"the result of {grid.recorded} rows would take {size / 2 ** 30:.3g} GiB: allowed at "
                              f"most {MAX_ARRAY_BYTES / 2 ** 30:g} GiB in memory; write it to a file "
                              "(--output, CoSimulation.stream) or record less often (output interval)")
-        array = ArraySink()
+        array = ArraySink(grid.recorded)
         try:
             self.execute(grid, algorithm, [Decimated(array, grid.every), *sinks], progress)
         except CoSimulationError as error:

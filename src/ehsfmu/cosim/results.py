@@ -26,20 +26,37 @@ def structured(plain: np.ndarray, columns: list[str]) -> np.ndarray:
 
 
 class ArraySink:
-    """Keeps the rows in memory; :attr:`result` is the structured array of every row consumed."""
+    """Keeps the rows in memory; :attr:`result` is the structured array of every row consumed.
+
+    ``capacity``: the number of rows the run will give, if known: they then go straight into one
+    array allocated at :meth:`open` (no list of blocks to join at the end); more rows still fit.
+    """
+
+    def __init__(self, capacity: int | None = None):
+        self.capacity = capacity
 
     def open(self, columns: list[str]) -> None:
         self.columns, self._blocks = list(columns), []
+        self._rows = np.empty((self.capacity, len(columns))) if self.capacity else None
+        self._filled = 0
 
     def consume(self, steps: np.ndarray, rows: np.ndarray) -> None:
-        self._blocks.append(rows.copy())
+        if self._rows is not None and self._filled + len(rows) <= len(self._rows):
+            self._rows[self._filled:self._filled + len(rows)] = rows
+            self._filled += len(rows)
+        else:
+            self._blocks.append(rows.copy())
 
     def close(self) -> None:
         pass
 
     @property
     def result(self) -> np.ndarray:
-        plain = np.concatenate(self._blocks) if self._blocks else np.zeros((0, len(self.columns)))
+        parts = ([self._rows[:self._filled]] if self._rows is not None else []) + self._blocks
+        if not parts:
+            plain = np.zeros((0, len(self.columns)))
+        else:
+            plain = parts[0] if len(parts) == 1 else np.concatenate(parts)
         return structured(plain, self.columns)
 
 
