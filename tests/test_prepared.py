@@ -189,3 +189,16 @@ def test_prepared_system_is_importable_from_the_package():
     import ehsfmu
 
     assert ehsfmu.PreparedSystem is PreparedSystem
+
+
+def test_the_documented_example_runs(native_ssp, root, tmp_path, monkeypatch, capsys):
+    text = (root / "docs" / "co-simulation.md").read_text()
+    section = text[text.index("## The prepared system"):]
+    code = section[section.index("```python\n") + len("```python\n"):section.index("```\n", section.index("```python"))]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code.replace("ssp/native/EHSForceControl.ssp", str(native_ssp)), "co-simulation.md", "exec"), {})
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0].startswith("['controller.") and len(printed) == 4
+    errors = [float(line.split()[1]) for line in printed[1:]]
+    assert errors[1] == pytest.approx(3.0948, abs=1e-3) and errors[0] != errors[1] != errors[2]
+    assert (tmp_path / "run.csv").stat().st_size > 0
