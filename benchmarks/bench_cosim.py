@@ -463,7 +463,7 @@ def fmt(value, digits=2):
     return f"{value:.{digits}f}"
 
 
-def main():
+def parse_arguments() -> argparse.Namespace:
     global clock
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -485,109 +485,137 @@ def main():
     parser.add_argument("--json", type=Path, default=None, help="also write every sample to this JSON file")
     args = parser.parse_args()
     clock = CLOCKS[args.clock]
-    rounds = args.rounds or (2 if args.quick else 5)
-    pairs = args.pairs or (2 if args.quick else 8)
-    g_stop = args.g_stop or (0.2 if args.quick else 0.5)
-    g_steps = int(round(g_stop / STEP))
-    py_stop = args.pythonfmu_stop or (0.5 if args.quick else 1.0)
+    args.rounds = args.rounds or (2 if args.quick else 5)
+    args.pairs = args.pairs or (2 if args.quick else 8)
+    args.g_stop = args.g_stop or (0.2 if args.quick else 0.5)
+    args.pythonfmu_stop = args.pythonfmu_stop or (0.5 if args.quick else 1.0)
     for package in (SSP, NATIVE_SSP):
         if not package.is_file():
             sys.exit(f"{package}: build it first with: python build_fmu.py")
-    base_ssp = args.base / "ssp" / "EHSForceControl.ssp"
-    use_base = not args.no_base
-    if use_base and not base_ssp.is_file():
-        print(f"(g) skipped: {base_ssp} missing (build it in {args.base})", file=sys.stderr)
-        use_base = False
-    use_libcosim = not args.no_libcosim
-    if use_libcosim:
+    args.base_ssp = args.base / "ssp" / "EHSForceControl.ssp"
+    args.use_base = not args.no_base
+    if args.use_base and not args.base_ssp.is_file():
+        print(f"(g) skipped: {args.base_ssp} missing (build it in {args.base})", file=sys.stderr)
+        args.use_base = False
+    args.use_libcosim = not args.no_libcosim
+    if args.use_libcosim:
         from ehsfmu.cosim.libcosim_engine import libcosim_available
 
-        use_libcosim = libcosim_available()
-    started = datetime.datetime.now()
-    load_before = os.getloadavg()
+        args.use_libcosim = libcosim_available()
+    return args
+
+
+def measure_floors(samples, notes, floor, fmu_dir, clock_name) -> None:
+    """One round of (a), (a') and (f): the C programs."""
+    models = bench_native.run_models(floor, 3, clock_name)
+    samples.add("a", models["models.ns_per_step.median"] / 1e3)
+    samples.add("a.min", models["models.ns_per_step.min"] / 1e3)
+    notes["a.max_error"] = models["models.max_error"]
+    fmi = bench_native.run_fmi(floor, fmu_dir, 3, clock_name)
+    samples.add("a'", fmi["fmi.loop.ns_per_step.median"] / 1e3)
+    samples.add("a'.min", fmi["fmi.loop.ns_per_step.min"] / 1e3)
+    notes["a'.max_error"] = fmi["fmi.loop.max_error"]
+    notes["fmi"] = fmi
+    for name in ("reference", "disturbance", "plant", "controller"):
+        for what in ("call", "access", "dostep"):
+            if f"fmi.{name}.{what}_ns.median" in fmi:
+                samples.add(f"f.{name}.{what}", fmi[f"fmi.{name}.{what}_ns.median"] / 1e3)
+                samples.add(f"f.{name}.{what}.min", fmi[f"fmi.{name}.{what}_ns.min"] / 1e3)
+
+
+def measure_masters(samples, timers, py_stop) -> None:
+    """One round of (b), (b') and (c): the master in this process."""
+    native, compiled, pythonfmu = timers
+    for _ in range(3):  # the headline figure: three samples a round
+        loop, total = native.loop(STOP)
+        samples.add("b.loop", loop)
+        samples.add("b.execute", total)
+        samples.add("b.run", native.run(STOP)[0])
+        loop, total = compiled.loop(STOP)
+        samples.add("b'.loop", loop)
+        samples.add("b'.run", compiled.run(STOP)[0])
+    loop, total = pythonfmu.loop(py_stop)
+    samples.add("c.loop", loop)
+    samples.add("c.run", pythonfmu.run(py_stop)[0])
+
+
+def measure_old_and_new(samples, workers, round_index, pairs, base_ssp, g_stop) -> None:
+    """One round of (g): old then new, then new then old, so that a drift of the machine's speed cancels."""
+    g_steps = int(round(g_stop / STEP))
+    for p in range(pairs):
+        for kind, old_ssp, new_ssp in (("pythonfmu", base_ssp, SSP), ("native", NATIVE_SSP, NATIVE_SSP)):
+            order = (("old", old_ssp), ("new", new_ssp))
+            pair = {}
+            for tree, ssp in (order if (round_index + p) % 2 == 0 else order[::-1]):
+                short, full = workers[tree].marginal(ssp, g_stop)
+                samples.add(f"g.{kind}.{tree}.short", short)
+                samples.add(f"g.{kind}.{tree}.full", full)
+                pair[tree] = (full - short) / (g_steps - SMALL) * 1e6
+                samples.add(f"g.{kind}.{tree}", pair[tree])
+            samples.add(f"g.{kind}.ratio", pair["new"] / pair["old"])
+
+
+def measure_extras(trivial, py_stop) -> list:
+    """fmpy's simulate_ssp, the trivial pythonfmu floor, and the memory of long runs."""
+    extras = [("fmpy.ssp.simulation.simulate_ssp, native package (Jacobi, its own loop, incl. loading)",
+               fmpy_simulate_ssp()),
+              (f"master with trivial pythonfmu FMUs (the pythonfmu floor), {py_stop:g} s", trivial_floor(trivial, py_stop))]
+    columns = 1 + sum(len(c.connector_names(kind)) for c in read_ssp(NATIVE_SSP).components
+                      for kind in ("input", "output"))
+    for n in (10_000, 100_000, 1_000_000):
+        seconds, rss = peak_rss_of_child(n)
+        extras.append((f"run() of {n} steps, native, fresh process: {seconds:.2f} s wall, peak RSS "
+                       f"{rss:.0f} MB (the in-memory result is {(n + 1) * columns * 8 / 1e6:.0f} MB)", seconds / n * 1e6))
+    return extras
+
+
+def measure(args) -> tuple:
+    """Measuring: every round of every figure; returns (samples, notes, extras)."""
     workdir = Path(tempfile.mkdtemp(prefix="ehsfmu_bench_"))
-    samples = Samples()
-    notes = {}
-    extras = []
+    samples, notes, extras = Samples(), {}, []
     try:
         # Build before any FMU runs here: afterwards `import pythonfmu` can resolve to the copy
         # embedded in an FMU's resources, which has no binaries to put in a new FMU.
         trivial = trivial_package(workdir) if args.extras else None
         floor = bench_native.build(workdir / "floor", NATIVE_SSP)
         fmu_dir = bench_native.unzip_fmus(NATIVE_SSP, workdir / "floor" / "fmus")
-        native, pythonfmu = MasterTimer(NATIVE_SSP, compiled=False), MasterTimer(SSP)
-        compiled = MasterTimer(NATIVE_SSP, compiled=True)
-        notes["b.max_error"] = max_error(native.run(STOP)[1])
+        timers = (MasterTimer(NATIVE_SSP, compiled=False), MasterTimer(NATIVE_SSP, compiled=True), MasterTimer(SSP))
+        notes["b.max_error"] = max_error(timers[0].run(STOP)[1])
         workers = {}
-        if use_base:
+        if args.use_base:
             workers = {"old": Worker(args.base, workdir, args.clock), "new": Worker(ROOT, workdir, args.clock)}
-        for r in range(rounds):
-            print(f"round {r + 1}/{rounds}", flush=True)
-            models = bench_native.run_models(floor, 3, args.clock)
-            samples.add("a", models["models.ns_per_step.median"] / 1e3)
-            samples.add("a.min", models["models.ns_per_step.min"] / 1e3)
-            notes["a.max_error"] = models["models.max_error"]
-            fmi = bench_native.run_fmi(floor, fmu_dir, 3, args.clock)
-            samples.add("a'", fmi["fmi.loop.ns_per_step.median"] / 1e3)
-            samples.add("a'.min", fmi["fmi.loop.ns_per_step.min"] / 1e3)
-            notes["a'.max_error"] = fmi["fmi.loop.max_error"]
-            notes["fmi"] = fmi
-            for name in ("reference", "disturbance", "plant", "controller"):
-                for what in ("call", "access", "dostep"):
-                    if f"fmi.{name}.{what}_ns.median" in fmi:
-                        samples.add(f"f.{name}.{what}", fmi[f"fmi.{name}.{what}_ns.median"] / 1e3)
-                        samples.add(f"f.{name}.{what}.min", fmi[f"fmi.{name}.{what}_ns.min"] / 1e3)
-            for _ in range(3):  # the headline figure: three samples a round
-                loop, total = native.loop(STOP)
-                samples.add("b.loop", loop)
-                samples.add("b.execute", total)
-                samples.add("b.run", native.run(STOP)[0])
-                loop, total = compiled.loop(STOP)
-                samples.add("b'.loop", loop)
-                samples.add("b'.run", compiled.run(STOP)[0])
-            loop, total = pythonfmu.loop(py_stop)
-            samples.add("c.loop", loop)
-            samples.add("c.run", pythonfmu.run(py_stop)[0])
+        for r in range(args.rounds):
+            print(f"round {r + 1}/{args.rounds}", flush=True)
+            measure_floors(samples, notes, floor, fmu_dir, args.clock)
+            measure_masters(samples, timers, args.pythonfmu_stop)
             if r < 3:  # 6 s each: three samples are enough
                 samples.add("d", scipy_time())
-            if use_libcosim:
+            if args.use_libcosim:
                 us, notes["e.max_error"] = libcosim_marginal()
                 samples.add("e", us)
                 samples.add("e'", libcosim_own_loop())
             for name, us in python_call_costs().items():
                 samples.add(f"h.{name}", us)
-            for p in range(pairs if workers else 0):
-                # old then new, then new then old: a drift of the machine's speed cancels
-                for kind, old_ssp, new_ssp in (("pythonfmu", base_ssp, SSP), ("native", NATIVE_SSP, NATIVE_SSP)):
-                    order = (("old", old_ssp), ("new", new_ssp))
-                    pair = {}
-                    for tree, ssp in (order if (r + p) % 2 == 0 else order[::-1]):
-                        short, full = workers[tree].marginal(ssp, g_stop)
-                        samples.add(f"g.{kind}.{tree}.short", short)
-                        samples.add(f"g.{kind}.{tree}.full", full)
-                        pair[tree] = (full - short) / (g_steps - SMALL) * 1e6
-                        samples.add(f"g.{kind}.{tree}", pair[tree])
-                    samples.add(f"g.{kind}.ratio", pair["new"] / pair["old"])
+            if workers:
+                measure_old_and_new(samples, workers, r, args.pairs, args.base_ssp, args.g_stop)
         for worker in workers.values():
             worker.close()
-        native.close()
-        pythonfmu.close()
-        compiled.close()
+        for timer in timers:
+            timer.close()
         if args.extras:
-            extras.append(("fmpy.ssp.simulation.simulate_ssp, native package (Jacobi, its own loop, incl. loading)",
-                           fmpy_simulate_ssp()))
-            extras.append((f"master with trivial pythonfmu FMUs (the pythonfmu floor), {py_stop:g} s",
-                           trivial_floor(trivial, py_stop)))
-            columns = 1 + sum(len(c.connector_names(kind)) for c in read_ssp(NATIVE_SSP).components
-                              for kind in ("input", "output"))
-            for n in (10_000, 100_000, 1_000_000):
-                seconds, rss = peak_rss_of_child(n)
-                extras.append((f"run() of {n} steps, native, fresh process: {seconds:.2f} s wall, peak RSS "
-                               f"{rss:.0f} MB (the in-memory result is {(n + 1) * columns * 8 / 1e6:.0f} MB)", seconds / n * 1e6))
+            extras = measure_extras(trivial, args.pythonfmu_stop)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
-    notes["g_steps"] = g_steps
-    text = report(samples, notes, extras, args, rounds, pairs, py_stop, started, load_before, use_base, use_libcosim)
+    notes["g_steps"] = int(round(args.g_stop / STEP))
+    return samples, notes, extras
+
+
+def main():
+    args = parse_arguments()
+    started, load_before = datetime.datetime.now(), os.getloadavg()
+    samples, notes, extras = measure(args)
+    text = report(samples, notes, extras, args, args.rounds, args.pairs, args.pythonfmu_stop, started, load_before,
+                  args.use_base, args.use_libcosim)
     args.output.write_text(text)
     if args.json:
         import json
@@ -599,8 +627,24 @@ def main():
 
 def report(samples, notes, extras, args, rounds, pairs, py_stop, started, load_before, use_base,
            use_libcosim) -> str:
+    """Reporting: the whole results.md from the samples of :func:`measure`."""
+    a, a_fmi, b = samples.min("a"), samples.min("a'"), samples.min("b.loop")
+    lines = figure_table(samples, notes, args, rounds, pairs, py_stop, started, load_before, use_base, use_libcosim)
+    lines += ratio_lines(samples, notes, use_base, use_libcosim)
+    lines += old_new_lines(samples, notes, use_base)
+    lines += breakdown(samples, notes, b, a, a_fmi)
+    if extras:
+        lines += ["## Extras", "", f"| run | µs per step ({args.clock} time; wall time for the fresh-process runs) |",
+                  "|---|---:|"]
+        lines += [f"| {label} | {fmt(us)} |" for label, us in extras]
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def figure_table(samples, notes, args, rounds, pairs, py_stop, started, load_before, use_base,
+                 use_libcosim) -> list[str]:
+    """The header, the summary and the table of every figure (medians and mins)."""
     m, lo = samples.median, samples.min
-    a, a_fmi, b = lo("a"), lo("a'"), lo("b.loop")
     fmi = notes.get("fmi", {})
     e_a, e_fmi, e_b = notes["a.max_error"], notes["a'.max_error"], notes["b.max_error"]
 
@@ -665,6 +709,13 @@ def report(samples, notes, extras, args, rounds, pairs, py_stop, started, load_b
               "(for (g) the min column is (min of the runs - min of the short runs) / steps). Loading "
               "(`CoSimulation(...)`, unzipping) is outside every figure.", ""]
 
+    return lines
+
+
+def ratio_lines(samples, notes, use_base, use_libcosim) -> list[str]:
+    """The ratios of the mins of this run."""
+    m, lo = samples.median, samples.min
+    a, a_fmi, b = lo("a"), lo("a'"), lo("b.loop")
     ratios = [("(b) loop / (a): master + native over the physical floor", b, a),
               ("(b) loop / (a'): master + native over the FMI floor in C", b, a_fmi),
               ("(a') / (a): the FMI harness and the row over the bare model calls", a_fmi, a),
@@ -673,7 +724,7 @@ def report(samples, notes, extras, args, rounds, pairs, py_stop, started, load_b
     if use_libcosim:
         ratios += [("(e) / (b) loop: libcosim via simulate_ssp_libcosim over master + native", lo("e"), b),
                    ("(e') / (b) loop: libcosim's own loop over master + native", lo("e'"), b)]
-    lines += ["## Ratios (of the mins of this run)", "",
+    lines = ["## Ratios (of the mins of this run)", "",
               "The min is the measure of every ratio: on the shared machine a run is only ever slowed down, and the "
               "fastest of several is the least disturbed (as `timeit` recommends).", "",
               "| ratio | value |", "|---|---:|"]
@@ -684,6 +735,13 @@ def report(samples, notes, extras, args, rounds, pairs, py_stop, started, load_b
             lines.append(f"| (g) new / old master, {what}: of the mins; median of {len(ratio)} paired ratios "
                          f"(their range {min(ratio):.2f} to {max(ratio):.2f}) | {g_ratio(samples, kind, notes):.3f}; "
                          f"{m(f'g.{kind}.ratio'):.3f} |")
+    return lines
+
+
+def old_new_lines(samples, notes, use_base) -> list[str]:
+    """max |e| of the three loops, and (g): the refactored master against the old one."""
+    e_a, e_fmi, e_b = notes["a.max_error"], notes["a'.max_error"], notes["b.max_error"]
+    lines = []
     lines += ["", f"max \\|e\\| after 2 s: (a) {e_a!r}, (a') {e_fmi!r}, (b) {e_b!r} N: "
               + ("identical to the last digit." if e_a == e_fmi == e_b else "**not identical**."), ""]
     if use_base:
@@ -708,13 +766,7 @@ def report(samples, notes, extras, args, rounds, pairs, py_stop, started, load_b
                   f"({fmu_cost['new'] / fmu_cost['old']:.2f}×); the masters' own: old {g_min(samples, 'native', 'old', steps):.1f}"
                   f" µs, new {g_min(samples, 'native', 'new', steps):.1f} µs. (The new tree's pythonfmu FMUs run the "
                   "Python of the working tree, edits in progress included.)", ""]
-    lines += breakdown(samples, notes, b, a, a_fmi)
-    if extras:
-        lines += ["## Extras", "", f"| run | µs per step ({args.clock} time; wall time for the fresh-process runs) |",
-                  "|---|---:|"]
-        lines += [f"| {label} | {fmt(us)} |" for label, us in extras]
-        lines.append("")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def g_min(samples, kind, tree, steps) -> float:
