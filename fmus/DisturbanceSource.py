@@ -4,7 +4,7 @@ Variables: ``INTERFACES["DisturbanceSource"]`` of ehsfmu.models.interfaces.
 """
 from pythonfmu import Fmi2Slave
 
-from ehsfmu.fmi.adapter import TimeSignal
+from ehsfmu.fmi.adapter import TimeSignal, release_shipped_package
 from ehsfmu.models.disturbance import disturbance_signal
 from ehsfmu.models.interfaces import INTERFACES
 
@@ -27,3 +27,6 @@ class DisturbanceSource(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         return self.source.step(current_time, step_size)
+
+
+release_shipped_package(__file__)  # the next pythonfmu FMU of this process imports its own copy

@@ -4,7 +4,7 @@ Variables: ``INTERFACES["EHSPlantHF"]`` of ehsfmu.models.interfaces.
 """
 from pythonfmu import Fmi2Slave
 
-from ehsfmu.fmi.adapter import SteppedPlant
+from ehsfmu.fmi.adapter import SteppedPlant, release_shipped_package
 from ehsfmu.models.interfaces import INTERFACES
 from ehsfmu.models.plant_hf import PlantHF
 
@@ -27,3 +27,6 @@ class EHSPlantHF(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         return self.plant.step(current_time, step_size)
+
+
+release_shipped_package(__file__)  # the next pythonfmu FMU of this process imports its own copy

@@ -7,7 +7,7 @@ Variables: ``INTERFACES["HOSMCController"]`` of ehsfmu.models.interfaces.
 """
 from pythonfmu import Fmi2Slave
 
-from ehsfmu.fmi.adapter import SampledController
+from ehsfmu.fmi.adapter import SampledController, release_shipped_package
 from ehsfmu.models.control import HOSMC
 from ehsfmu.models.interfaces import INTERFACES
 
@@ -34,3 +34,6 @@ class HOSMCController(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         return self.controller.step(current_time, step_size)
+
+
+release_shipped_package(__file__)  # the next pythonfmu FMU of this process imports its own copy

@@ -8,7 +8,7 @@ Variables: ``INTERFACES["PIOBCController"]`` of ehsfmu.models.interfaces.
 """
 from pythonfmu import Fmi2Slave
 
-from ehsfmu.fmi.adapter import SampledController
+from ehsfmu.fmi.adapter import SampledController, release_shipped_package
 from ehsfmu.models.backstepping import PIOBC
 from ehsfmu.models.interfaces import INTERFACES
 
@@ -35,3 +35,6 @@ class PIOBCController(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         return self.controller.step(current_time, step_size)
+
+
+release_shipped_package(__file__)  # the next pythonfmu FMU of this process imports its own copy

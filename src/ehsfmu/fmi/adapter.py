@@ -23,19 +23,24 @@ logged during the call:
 
 Without the layer (pythonfmu's binary alone) the same messages are logged, and a
 refused doStep returns fmi2Discard.
+
+Every adapter script ends with :func:`release_shipped_package`, so that several pythonfmu
+FMUs load in one process, each with the copy of the package it ships.
 """
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import fields, is_dataclass
 from functools import partial
+from pathlib import Path
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
 from ..models.interfaces import failure_message, parameter_variables
 
-__all__ = ["FmuVariables", "TimeSignal", "SampledController", "SteppedPlant"]
+__all__ = ["FmuVariables", "TimeSignal", "SampledController", "SteppedPlant", "release_shipped_package"]
 
 
 class FmuVariables:
@@ -381,3 +386,38 @@ class SteppedPlant(_ModelLife):
     def _publish(self) -> None:
         for name, value in self.model.outputs().items():
             setattr(self.slave, name, value)
+
+
+def release_shipped_package(script: str) -> list[str]:
+    """Forget the ``ehsfmu`` modules that were imported from the folder of ``script``.
+
+    pythonfmu imports an FMU's script with the FMU's resources folder first on
+    ``sys.path``, and Python then keeps the package under its name: the next pythonfmu
+    FMU of the process would import its ``ehsfmu`` modules from this FMU's folder, which
+    lacks nothing only as long as the importer keeps it (fmpy deletes it when the FMU is
+    freed; the next FMU then fails to instantiate). Forgetting the names makes every FMU
+    import the copy it ships. This FMU keeps running its own copy: its classes hold the
+    modules, and nothing in the package imports after loading. An ``ehsfmu`` imported
+    from elsewhere (the host's own installation) is left alone.
+
+    Parameters
+    ----------
+    script : str
+        ``__file__`` of the adapter script, at the end of its imports.
+
+    Returns
+    -------
+    list of str
+        The module names forgotten.
+    """
+    folder = Path(script).resolve().parent
+    shipped = [name for name, module in sys.modules.items()
+               if (name == "ehsfmu" or name.startswith("ehsfmu."))
+               and _inside(getattr(module, "__file__", None), folder)]
+    for name in shipped:
+        del sys.modules[name]
+    return shipped
+
+
+def _inside(file: str | None, folder: Path) -> bool:
+    return file is not None and Path(file).resolve().is_relative_to(folder)
