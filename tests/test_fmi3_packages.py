@@ -1,4 +1,4 @@
-"""Tier 3: the FMI 3.0 packages (ssp/fmi3/) through the master equal the native FMI 2.0 and the pythonfmu runs."""
+"""Tier 3: the FMI 3.0 packages (ssp/fmi3/, SSP 2.0) through the master equal the native FMI 2.0 and the pythonfmu runs."""
 from __future__ import annotations
 
 import subprocess
@@ -65,8 +65,18 @@ def test_simulate_on_fmi3_prints_the_native_result_and_reports_bad_values_in_one
 
 
 @pytest.mark.fmu
-def test_the_fmi3_packages_validate_against_the_ssp_schemas(fmi3):
+def test_the_fmi3_packages_validate_against_the_ssp2_schemas_and_read_in_every_scenario(fmi3):
+    import zipfile
+    from pathlib import Path
+
+    from lxml import etree
+
     from ehsfmu.cosim.ssp import read_ssp
 
+    schema = etree.XMLSchema(file=str(Path(__file__).with_name("data") / "ssp2" / "SystemStructureDescription.xsd"))
     for package in PACKAGES:
-        assert read_ssp(fmi3 / f"{package}.ssp", "fig3").components  # fmpy validates the SSD and SSVs
+        with zipfile.ZipFile(fmi3 / f"{package}.ssp") as archive:
+            ssd = etree.fromstring(archive.read("SystemStructure.ssd"))
+        assert ssd.get("version") == "2.0" and schema.validate(ssd), (package, str(schema.error_log))
+        for scenario in SCENARIOS:
+            assert read_ssp(fmi3 / f"{package}.ssp", scenario).scenario == scenario

@@ -1,11 +1,24 @@
-"""System Structure and Parameterization (SSP 1.0) packages: pack, read and resolve.
+"""System Structure and Parameterization (SSP 1.0 and 2.0) packages: pack, read and resolve.
 
 An ``.ssp`` is a zip archive with ``SystemStructure.ssd`` (components, connectors,
 connections, default experiment) and ``resources/`` (the FMUs and the ``.ssv``
-parameter sets). Reading goes through fmpy's SSD reader, which validates the SSD and
-every referenced SSV against the SSP 1.0 schemas; the few things it does not keep
-(the default experiment, the fixed step of the ``osp:FixedStepAlgorithm`` annotation,
-connector types) are read here.
+parameter sets).
+
+Versions: SSP 1.0 defines components of FMI 1.0 and 2.0 only; SSP 2.0 adds FMI 3.0 and
+its types (``Float64``, ``Int32``, ...), keeps the SSP 1.0 namespaces
+(``http://ssp-standard.org/SSP1/...``) and accepts every SSP 1.0 file. The project's
+SSDs and SSVs are written in SSP 1.0; :func:`pack_ssp` packs a package of FMI 3.0 FMUs
+as SSP 2.0 (version ``2.0``, ``Float64`` for ``Real``, ``Int32`` for ``Integer``) and
+all others as SSP 1.0, which every engine we know reads.
+
+Reading an SSP 1.0 package goes through fmpy's SSD reader, which validates the SSD and
+every referenced SSV against the SSP 1.0 schemas; fmpy reads no SSP 2.0, whose SSD and
+SSVs are read here, with a clear error for every element or attribute that is missing
+or unknown where this reader needs it. Either way :func:`read_ssp` returns the same
+:class:`SystemDescription`, with the SSP 1.0 names of the types that have one (a
+``Float64`` connector is ``Real``, an ``Int32`` one ``Integer``). The few things fmpy
+does not keep (the default experiment, the fixed step of the
+``osp:FixedStepAlgorithm`` annotation, connector types) are read here.
 
 Scenarios: every folder ``resources/<scenario>/`` of the package is a scenario, with
 one parameter set per component, named after what it parameterizes
@@ -25,7 +38,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-__all__ = ["SspError", "Connection", "Component", "SystemDescription", "pack_ssp", "read_ssp"]
+__all__ = ["SspError", "Connection", "Component", "SystemDescription", "SSP_VERSIONS", "SSP2_TYPES",
+           "pack_ssp", "read_ssp"]
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -33,6 +47,26 @@ NS = {
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "https://opensimulationplatform.com/xsd/OspSystemStructure",
 }
+
+#: The SSP versions this module packs and reads.
+SSP_VERSIONS = ("1.0", "2.0")
+
+#: SSP 2.0 names of the SSP 1.0 types with the same value space (SSP 2.0, section 4:
+#: Real and Float64 are IEEE 754 doubles, Integer and Int32 32-bit signed integers).
+SSP2_TYPES = {"Real": "Float64", "Integer": "Int32"}
+_SSP1_NAMES = {two: one for one, two in SSP2_TYPES.items()}
+
+#: Connector and parameter types of SSP 1.0, and those SSP 2.0 adds (Clock: connectors only).
+_TYPES = {"1.0": ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary"),
+          "2.0": ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary", "Float64", "Float32",
+                  "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64", "Clock")}
+
+#: Connector kinds of SSP 2.0 (SSP 1.0: the first six).
+_KINDS = ("input", "output", "inout", "parameter", "calculatedParameter", "unspecified", "structuralParameter",
+          "constant", "local")
+
+for _prefix, _uri in NS.items():  # the standard's prefixes in the packages written here
+    ET.register_namespace(_prefix, _uri)
 
 
 class SspError(ValueError):
@@ -87,26 +121,60 @@ class SystemDescription:
                        f"(components: {', '.join(c.name for c in self.components)})")
 
 
-def pack_ssp(ssd: Path, fmu_dir: Path, target: Path) -> Path:
+def pack_ssp(ssd: Path, fmu_dir: Path, target: Path, version: str | None = None) -> Path:
     """Pack ``ssd`` with the FMUs it references (from ``fmu_dir``) and every scenario beside it.
 
     A scenario is a folder beside the SSD holding ``.ssv`` files; it is packed as
     ``resources/<folder>/``.
+
+    Parameters
+    ----------
+    ssd : Path
+        An SSP 1.0 system structure description.
+    fmu_dir : Path
+        The folder of the FMUs its components name.
+    target : Path
+        The package to write (whole or not at all).
+    version : {None, "1.0", "2.0"}
+        SSP version of the package. By default SSP 2.0 if an FMU is an FMI 3.0 FMU (SSP
+        1.0 does not define them), else SSP 1.0. For SSP 2.0 the SSD and the SSVs are
+        written with version ``2.0`` and the SSP 2.0 names of their types (``SSP2_TYPES``).
+
+    Raises
+    ------
+    SspError
+        If an FMU is missing, the version is unknown or cannot hold the FMUs, or a
+        connector's type is not its FMU variable's type in that version.
     """
     root = ET.parse(ssd).getroot()
     sources = sorted({c.get("source") for c in root.iter(f"{{{NS['ssd']}}}Component")})
+    fmus = {}
+    for source in sources:
+        fmus[source] = fmu_dir / Path(source).name
+        if not fmus[source].is_file():
+            raise SspError(f"{ssd.name}: component source {source} needs {fmus[source]}, which is not built")
+    variables = {source: _fmu_variables(fmu) for source, fmu in fmus.items()}
+    fmi3 = sorted(Path(source).name for source, (fmi_version, _) in variables.items() if fmi_version.startswith("3."))
+    version = ("2.0" if fmi3 else "1.0") if version is None else version
+    if version not in SSP_VERSIONS:
+        raise SspError(f"{ssd.name}: SSP version {version!r} is not one of {', '.join(SSP_VERSIONS)}")
+    if version == "1.0" and fmi3:
+        raise SspError(f"{ssd.name}: SSP 1.0 does not define FMI 3.0 components ({', '.join(fmi3)}): "
+                       "pack them as SSP 2.0")
+    if version == "2.0":
+        _as_ssp2(root, {"ssc": ("Real", "Integer")})
+    _check_connector_types(ssd.name, root, variables, version)
     target = Path(target)
     partial = target.with_name(f".{target.name}.{os.getpid()}.partial")
     try:
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
-            archive.write(ssd, "SystemStructure.ssd")
+            _write_xml(archive, "SystemStructure.ssd", ssd, root if version == "2.0" else None)
             for source in sources:
-                fmu = fmu_dir / Path(source).name
-                if not fmu.is_file():
-                    raise SspError(f"{ssd.name}: component source {source} needs {fmu}, which is not built")
-                archive.write(fmu, source)
+                archive.write(fmus[source], source)
             for ssv in sorted(ssd.parent.glob("*/*.ssv")):
-                archive.write(ssv, f"resources/{ssv.parent.name}/{ssv.name}")
+                parameter_set = _as_ssp2(ET.parse(ssv).getroot(), {"ssv": ("Real", "Integer")}) \
+                    if version == "2.0" else None
+                _write_xml(archive, f"resources/{ssv.parent.name}/{ssv.name}", ssv, parameter_set)
     except BaseException:
         partial.unlink(missing_ok=True)
         raise
@@ -114,7 +182,68 @@ def pack_ssp(ssd: Path, fmu_dir: Path, target: Path) -> Path:
     return target
 
 
+def _as_ssp2(root: ET.Element, renamed: dict[str, tuple[str, ...]]) -> ET.Element:
+    """``root`` (an SSD or SSV) as SSP 2.0: version 2.0, the ``renamed`` types of each namespace by their SSP 2.0 names."""
+    root.set("version", "2.0")
+    for prefix, types in renamed.items():
+        for kind in types:
+            for element in root.iter(f"{{{NS[prefix]}}}{kind}"):
+                element.tag = f"{{{NS[prefix]}}}{SSP2_TYPES[kind]}"
+    return root
+
+
+def _write_xml(archive: zipfile.ZipFile, name: str, source: Path, rewritten: ET.Element | None) -> None:
+    if rewritten is None:
+        archive.write(source, name)  # byte for byte
+    else:
+        archive.writestr(name, ET.tostring(rewritten, encoding="UTF-8", xml_declaration=True))
+
+
+def _fmu_variables(fmu: Path) -> tuple[str, dict[str, str]]:
+    """FMI version of ``fmu`` and the type of each of its variables (FMI 2.0: Real, ...; FMI 3.0: Float64, ...)."""
+    try:
+        with zipfile.ZipFile(fmu) as archive:
+            description = ET.fromstring(archive.read("modelDescription.xml"))
+    except (zipfile.BadZipFile, KeyError, ET.ParseError) as error:
+        raise SspError(f"{fmu}: not an FMU with a readable modelDescription.xml ({error})") from None
+    fmi_version = description.get("fmiVersion", "")
+    variables = description.find("ModelVariables")
+    types = {}
+    for variable in variables if variables is not None else ():
+        if fmi_version.startswith("2."):  # <ScalarVariable name=...><Real .../></ScalarVariable>
+            typed = [child.tag for child in variable if child.tag != "Annotations"]
+            types[variable.get("name")] = typed[0] if typed else ""
+        else:  # <Float64 name=... />
+            types[variable.get("name")] = variable.tag
+    return fmi_version, types
+
+
+def _check_connector_types(ssd_name: str, root: ET.Element, variables: dict, version: str) -> None:
+    """Every typed connector of a component carries its FMU variable's type, named as in SSP ``version``."""
+    for component in root.iter(f"{{{NS['ssd']}}}Component"):
+        fmi_version, types = variables[component.get("source")]
+        for connector in component.findall("ssd:Connectors/ssd:Connector", NS):
+            name = connector.get("name")
+            declared = _connector_type(connector, version)
+            if name not in types:
+                raise SspError(f"{ssd_name}: connector {component.get('name')}.{name} has no variable "
+                               f"in {Path(component.get('source')).name}")
+            expected = types[name] if fmi_version.startswith("3.") or version == "1.0" else \
+                SSP2_TYPES.get(types[name], types[name])
+            if declared is not None and declared != expected:
+                raise SspError(f"{ssd_name}: connector {component.get('name')}.{name} is {declared} in SSP "
+                               f"{version}, but its variable in {Path(component.get('source')).name} is "
+                               f"{types[name]} (FMI {fmi_version})")
+
+
+def _connector_type(connector: ET.Element, version: str) -> str | None:
+    """The type element's name of a connector (None if it has none), as written."""
+    kinds = [kind for kind in _TYPES[version] if connector.find(f"ssc:{kind}", NS) is not None]
+    return kinds[0] if kinds else None
+
+
 def _read_parameter_values(archive_path: Path, resource: str) -> dict[str, tuple[str, str]]:
+    """An SSP 1.0 parameter set through fmpy's reader (validated against the SSP 1.0 schema)."""
     from fmpy.ssp.ssd import read_ssv
 
     try:
@@ -126,14 +255,50 @@ def _read_parameter_values(archive_path: Path, resource: str) -> dict[str, tuple
     return {p.name: (p.type, p.value) for p in parameter_set.parameters}
 
 
+def _read_parameter_values_2(archive_path: Path, resource: str) -> dict[str, tuple[str, str]]:
+    """An SSP 2.0 (or 1.0) parameter set: ``{name: (type, value)}``, types by their SSP 1.0 names where they have one."""
+    invalid = f"{archive_path.name}: {resource} is invalid"
+    try:
+        with zipfile.ZipFile(archive_path) as archive:
+            root = ET.fromstring(archive.read(resource))
+    except KeyError:
+        raise SspError(f"{archive_path.name}: parameter set {resource} is not in the package") from None
+    except ET.ParseError as error:
+        raise SspError(f"{invalid}: {error}") from None
+    if root.tag != f"{{{NS['ssv']}}}ParameterSet":
+        raise SspError(f"{invalid}: its root is not an ssv:ParameterSet")
+    if root.get("version") not in SSP_VERSIONS:
+        raise SspError(f"{invalid}: version {root.get('version')!r} is not one of {', '.join(SSP_VERSIONS)}")
+    values = {}
+    for parameter in root.findall("ssv:Parameters/ssv:Parameter", NS):
+        name = _required(parameter, "name", f"{invalid}: a parameter")
+        typed = [child for child in parameter if child.tag in {f"{{{NS['ssv']}}}{kind}" for kind in _TYPES["2.0"]}]
+        if len(typed) != 1:
+            raise SspError(f"{invalid}: parameter {name!r} has {len(typed)} type elements, one is required")
+        kind = typed[0].tag.split("}", 1)[1]
+        values[name] = (_SSP1_NAMES.get(kind, kind), _required(typed[0], "value", f"{invalid}: parameter {name!r}"))
+    return values
+
+
+def _required(element: ET.Element, attribute: str, where: str) -> str:
+    value = element.get(attribute)
+    if value is None:
+        raise SspError(f"{where} has no {attribute} attribute")
+    return value
+
+
 def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription:
     """Read and validate an SSP package; apply scenario ``scenario`` (default: the SSD's bindings).
+
+    SSP 1.0 and 2.0 packages give the same description: types have their SSP 1.0 names
+    where they have one (see the module docstring).
 
     Raises
     ------
     SspError
-        If the file is missing or not an SSP, if the SSD or an SSV violates the
-        schema, if a connection names an unknown connector, or the scenario does not exist.
+        If the file is missing or not an SSP, if the SSD or an SSV violates the SSP 1.0
+        schema (SSP 1.0) or lacks what is read here (SSP 2.0), if a connection names an
+        unknown connector, or the scenario does not exist.
     """
     from fmpy.ssp.ssd import read_ssd
 
@@ -149,13 +314,24 @@ def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription
     except KeyError:
         raise SspError(f"{path}: no SystemStructure.ssd in the package") from None
     try:
-        ssd = read_ssd(str(path), validate=True)
-    except Exception as error:
-        raise SspError(f"{path.name}: {error}") from None
+        root = ET.fromstring(ssd_xml)
+    except ET.ParseError as error:
+        raise SspError(f"{path.name}: SystemStructure.ssd is not XML: {error}") from None
+    version = root.get("version")
+    if version == "1.0":
+        try:
+            name = read_ssd(str(path), validate=True).name
+        except Exception as error:
+            raise SspError(f"{path.name}: {error}") from None
+        read_parameter_set = _read_parameter_values
+    elif version == "2.0":
+        name = _check_ssd_2(path, root)
+        read_parameter_set = _read_parameter_values_2
+    else:
+        raise SspError(f"{path.name}: SSD version {version!r}: SSP {' and '.join(SSP_VERSIONS)} are read")
 
     scenarios = sorted({n.split("/")[1] for n in names
                         if n.startswith("resources/") and n.endswith(".ssv") and n.count("/") == 2})
-    root = ET.fromstring(ssd_xml)
     system = root.find("ssd:System", NS)
 
     bound = {b.get("source") for b in system.iter(f"{{{NS['ssd']}}}ParameterBinding") if b.get("source")}
@@ -175,18 +351,19 @@ def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription
                            "is not in the package")
         for connector in element.findall("ssd:Connectors/ssd:Connector", NS):
             component.connectors[connector.get("name")] = connector.get("kind")
-            for kind in ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary"):
-                if connector.find(f"ssc:{kind}", NS) is not None:
-                    component.types[connector.get("name")] = kind
+            kind = _connector_type(connector, version)
+            if kind is not None:
+                component.types[connector.get("name")] = _SSP1_NAMES.get(kind, kind)
         for binding in element.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             source = binding.get("source")
             if source is None:
-                continue
+                raise SspError(f"{path.name}: component {component.name!r} has a parameter binding without "
+                               "source (inline parameter values): bind a parameter set file")
             if default_scenario and chosen and source.startswith(f"resources/{default_scenario}/"):
                 source = f"resources/{chosen}/" + source.split("/", 2)[2]
             prefix = binding.get("prefix") or ""
-            for name, value in _read_parameter_values(path, source).items():
-                component.parameters[prefix + name] = value
+            for parameter, value in read_parameter_set(path, source).items():
+                component.parameters[prefix + parameter] = value
         components.append(component)
 
     known = {c.name: c for c in components}
@@ -228,6 +405,37 @@ def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription
         fixed = experiment.find(".//osp:FixedStepAlgorithm", NS)
         if fixed is not None and fixed.get("baseStepSize"):
             step = float(fixed.get("baseStepSize"))
-    return SystemDescription(path=path, name=ssd.name or system.get("name"), components=components,
+    return SystemDescription(path=path, name=name or system.get("name"), components=components,
                              connections=connections, start_time=start, stop_time=stop, step_size=step,
                              scenario=chosen, scenarios=scenarios)
+
+
+def _check_ssd_2(path: Path, root: ET.Element) -> str:
+    """What the reader needs of an SSP 2.0 SSD is there and known (fmpy validates only SSP 1.0); its name."""
+    where = f"{path.name}: SystemStructure.ssd"
+    if root.tag != f"{{{NS['ssd']}}}SystemStructureDescription":
+        raise SspError(f"{where}: its root is not an ssd:SystemStructureDescription")
+    name = _required(root, "name", where)
+    system = root.find("ssd:System", NS)
+    if system is None:
+        raise SspError(f"{where} has no ssd:System")
+    for component in system.findall("ssd:Elements/ssd:Component", NS):
+        label = _required(component, "name", f"{where}: a component")
+        _required(component, "source", f"{where}: component {label!r} (this master runs FMU components)")
+        for connector in component.findall("ssd:Connectors/ssd:Connector", NS):
+            connector_name = _required(connector, "name", f"{where}: a connector of {label!r}")
+            kind = _required(connector, "kind", f"{where}: connector {label}.{connector_name}")
+            if kind not in _KINDS:
+                raise SspError(f"{where}: connector {label}.{connector_name} has kind {kind!r}, not one of "
+                               f"{', '.join(_KINDS)}")
+            if connector.find("ssd:Dimension", NS) is not None:
+                raise SspError(f"{where}: connector {label}.{connector_name} is an array (ssd:Dimension); "
+                               "this reader takes scalar connectors")
+            typed = [child.tag for child in connector if child.tag.startswith(f"{{{NS['ssc']}}}")]
+            if len(typed) > 1:
+                raise SspError(f"{where}: connector {label}.{connector_name} has {len(typed)} types, at most "
+                               "one is allowed")
+    for connection in system.findall("ssd:Connections/ssd:Connection", NS):
+        for attribute in ("startElement", "startConnector", "endElement", "endConnector"):
+            _required(connection, attribute, f"{where}: a connection")
+    return name
