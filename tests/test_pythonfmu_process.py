@@ -58,11 +58,12 @@ def test_every_ordered_pair_loads_in_one_process_and_gives_each_fmus_own_outputs
 
 def test_the_host_imports_its_own_ehsfmu_after_a_pythonfmu_fmu(built):
     """The FMU's copy of the package (models and adapter only) does not stand in for the installed one."""
-    code = ("import sys; from fmpy import simulate_fmu; "
-            f"simulate_fmu({str(built / 'fmus' / 'EHSPlant.fmu')!r}, stop_time=0.001, step_size=1e-4); "
-            "import ehsfmu.cosim.master, ehsfmu.models.plant; "
-            "print(ehsfmu.__file__); print(ehsfmu.models.plant.__file__)")
-    finished = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    code = ("from fmpy import simulate_fmu; "
+            f"simulate_fmu({str(built / 'fmus' / 'EHSPlant.fmu')!r}, stop_time=0.001, step_size=1e-4)" +
+            "; import os, ehsfmu.cosim.master, ehsfmu.models.plant; "
+            "print(ehsfmu.__file__); print(ehsfmu.models.plant.__file__, flush=True); os._exit(0)")
+    finished = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                              cwd=built)
     assert finished.returncode == 0, finished.stderr[-2000:]
     package = Path(__import__("ehsfmu").__file__).parent
     assert [Path(line) for line in finished.stdout.split()] == [package / "__init__.py",
@@ -90,10 +91,12 @@ def test_release_forgets_the_copy_beside_the_script(tmp_path):
     (tmp_path / "Script.py").write_text("import ehsfmu.models.plant\n"
                                         "from ehsfmu.fmi.adapter import release_shipped_package\n"
                                         "forgotten = release_shipped_package(__file__)\n")
-    code = (f"import sys; sys.path.insert(0, {str(tmp_path)!r}); import Script; "
-            "print(sorted(Script.forgotten)); print(sorted(n for n in sys.modules if n.startswith('ehsfmu')))")
-    finished = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    code = (f"import json, sys; sys.path.insert(0, {str(tmp_path)!r}); import Script; "
+            "print(json.dumps([sorted(Script.forgotten), sorted(n for n in sys.modules if n.startswith('ehsfmu')), "
+            f"{str(tmp_path)!r} in sys.path]))")  # sys.path is left as it was
+    finished = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                              cwd=tmp_path.parent)
     assert finished.returncode == 0, finished.stderr[-2000:]
-    forgotten, remaining = (json.loads(line.replace("'", '"')) for line in finished.stdout.splitlines())
+    forgotten, remaining, still_on_path = json.loads(finished.stdout)
     assert {"ehsfmu", "ehsfmu.fmi", "ehsfmu.fmi.adapter", "ehsfmu.models", "ehsfmu.models.plant"} <= set(forgotten)
-    assert remaining == []
+    assert remaining == [] and still_on_path

@@ -398,7 +398,9 @@ def release_shipped_package(script: str) -> list[str]:
     freed; the next FMU then fails to instantiate). Forgetting the names makes every FMU
     import the copy it ships. This FMU keeps running its own copy: its classes hold the
     modules, and nothing in the package imports after loading. An ``ehsfmu`` imported
-    from elsewhere (the host's own installation) is left alone.
+    from elsewhere (the host's installation, a script run from the source tree) is left
+    alone. ``sys.path`` is left as pythonfmu made it: pythonfmu runs the script a second
+    time (compiled from its source, after the import), which needs the folder there.
 
     Parameters
     ----------
