@@ -6,7 +6,8 @@
   package per SSD of ``ssp/`` into ``ssp/``;
 - the native editions (:mod:`ehsfmu.fmi.native_edition`), FMI 2.0 into ``fmus/native/``
   and FMI 3.0 into ``fmus/fmi3/``, each with the same packages in ``ssp/native/`` and
-  ``ssp/fmi3/``: the same SSDs, only the FMU files differ;
+  ``ssp/fmi3/``: the same SSDs, only the FMU files differ, and the packages of FMI 3.0
+  FMUs are SSP 2.0 (:func:`ehsfmu.cosim.ssp.pack_ssp` chooses the version by the FMUs);
 - the cross-check reference results (:mod:`ehsfmu.fmi.crosscheck`) into ``fmus/cross-check/``.
 
 Without a C compiler the native editions are left out with a warning.
