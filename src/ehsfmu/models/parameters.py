@@ -238,7 +238,9 @@ class ControllerParameters:
     switching_gain: float = _field(5e6, "N/s3", "gain of the sign and saturation switching terms",
                                    low=0.0, low_open=False)
     boundary_layer: float = _field(100.0, "N/s2", "boundary-layer width of the saturation term", low=0.0)
-    saturate_output: bool = _field(False, "", "clip the output voltage to +-Vmax")
+    saturate_output: bool = _field(False, "", "clip the output voltage to +-Vmax, the valve's input range: "
+                                   "disturbance_rejection 1 and 2 need it on a valve that saturates "
+                                   "(the realistic actuator's packages set it)")
     Vmax: float = _field(10.0, "V", "output voltage limit, used when saturate_output is set", low=0.0)
     sampling_compensation: bool = _field(False, "", "evaluate the law at the observer's half-step "
                                          "prediction (compensates the zero-order hold)")
@@ -249,7 +251,9 @@ class ControllerParameters:
     # Disturbance rejection (ehsfmu.models.control): appended so that the value references above stay.
     disturbance_rejection: int = _field(0, "", "variant of the law: the paper's (22)/(37), an integral "
                                         "stiffness-matched sliding surface, or an extended-state observer "
-                                        "cancelling the lumped disturbance", choices=DISTURBANCE_REJECTION)
+                                        "cancelling the lumped disturbance; 1 and 2 need saturate_output where the "
+                                        "valve saturates (set by the realistic actuator's packages)",
+                                        choices=DISTURBANCE_REJECTION)
     surface_damping: float = _field(0.7, "1", "damping ratio of the oil-column pair of the sliding dynamics "
                                     "(disturbance_rejection 1 and 2)", low=0.0)
     integral_pole: float = _field(30.0, "1/s", "real pole of the integral sliding surface, rule 3*a "

@@ -41,7 +41,7 @@ from .pool import Failed, run_tasks
 from .scenarios import scenario_parameters
 
 __all__ = ["write_figures", "figure_jobs", "run_jobs", "Job", "baseline_packages", "hf_packages", "BASELINES",
-           "SIGN_SWITCHING", "EPS_SWEEP", "GAMMA_SWEEP", "COMPENSATED", "CONTINUOUS_MAX_STEP"]
+           "SIGN_SWITCHING", "EPS_SWEEP", "GAMMA_SWEEP", "COMPENSATED", "CONTINUOUS_MAX_STEP", "HF_VARIANTS"]
 
 #: The values of eps of Fig. 7 and of Gamma of Figs. 8-9 (the paper does not give them).
 EPS_SWEEP = (0.05, 0.02, 0.01, 0.005)
@@ -53,6 +53,10 @@ PRELOAD = {"plant.L0": 0.005, "plant.P1_0": 1.206e5 * 0.005 / 2.463e-3}
 
 #: The baseline controllers of Figs. 2-6 (the package of each is ``<HOSMC stem>_<name>.ssp``).
 BASELINES = ("PIOBC", "PI")
+#: The disturbance-rejecting variants of HOSMC on the higher-fidelity plant, as a user selects them: the HF
+#: packages already limit the controller's output to the valve's ±10 V, which the variants need.
+HF_VARIANTS = {"HOSMC integral (1)": {"controller.disturbance_rejection": 1},
+               "HOSMC ESO (2)": {"controller.disturbance_rejection": 2}}
 
 #: Settings of the sign switching law compared in the switching figure.
 SIGN_SWITCHING = {"controller.switching": 1, "controller.switching_gain": 5e6}
@@ -140,6 +144,10 @@ def figure_jobs(ssp, step: float, stop: float) -> dict[str, Job]:
     jobs["saturated co-simulation (±10 V)"] = Job("co-simulation", ssp, "saturated", step, stop)
     for name, package in hf_packages(ssp).items():
         jobs[f"fig3 co-simulation, HF plant, {name}"] = Job("co-simulation", package, "fig3", step, stop)
+        if name == "HOSMC":
+            for variant, parameters in HF_VARIANTS.items():
+                jobs[f"fig3 co-simulation, HF plant, {variant}"] = Job("co-simulation", package, "fig3", step, stop,
+                                                                       parameters)
     for eps in EPS_SWEEP:
         if eps != 0.01:
             both(f", ε = {eps:g}", ssp, "uncertain", {"controller.eps": eps}, in_table=False)
@@ -322,11 +330,13 @@ def hf_packages(ssp) -> dict[str, Path]:
 def _realistic_actuator(plt, runs, label_h, save, log):
     """Every controller on the higher-fidelity plant (fig3), against the paper's plant.
 
-    A controller that fails on it (the reconstructed PIOBC does) is drawn up to its failure
-    and left out of the metrics table.
+    The paper's law, its disturbance-rejecting variants (:data:`HF_VARIANTS`) and the baselines, all with
+    the packages' output limit of ±10 V. A controller that fails on it is drawn up to its failure and left
+    out of the metrics table.
     """
     paper_runs, drawn = runs, {}
-    for name in ("HOSMC", *BASELINES):
+    names = ("HOSMC", *HF_VARIANTS, *BASELINES)
+    for name in names:
         run = runs[f"fig3 co-simulation, HF plant, {name}"]
         if "failure" in run:
             log(f"  {name} failed on the higher-fidelity plant: {run['failure']}")
@@ -334,14 +344,15 @@ def _realistic_actuator(plt, runs, label_h, save, log):
         else:
             drawn[name] = (run, f"{name}, HF plant")
     fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
-    for index, name in enumerate(("HOSMC", *BASELINES)):
+    for index, name in enumerate(names):
         hf, label = drawn[name]
-        paper = paper_runs["fig3 co-simulation" + ("" if name == "HOSMC" else f", {name}")]
         colour = f"C{index}"
         axes[0].plot(hf["time"], hf["F"], color=colour, lw=1, label=label)
         axes[1].plot(hf["time"], hf["r"] - hf["F"], color=colour, lw=1, label=label)
-        axes[1].plot(paper["time"], paper["r"] - paper["F"], color=colour, lw=0.8, ls=":",
-                     label=f"{name}, paper's plant")
+        if name not in HF_VARIANTS:  # the variants' errors on the paper's plant are below 0.01 N
+            paper = paper_runs["fig3 co-simulation" + ("" if name == "HOSMC" else f", {name}")]
+            axes[1].plot(paper["time"], paper["r"] - paper["F"], color=colour, lw=0.8, ls=":",
+                         label=f"{name}, paper's plant")
         axes[2].plot(hf["time"], hf["Vin"], color=colour, lw=1, label=name)
     reference = drawn["HOSMC"][0]
     axes[0].plot(reference["time"], reference["r"], "k--", lw=1, label="reference")
