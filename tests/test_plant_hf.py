@@ -156,6 +156,11 @@ def _without(root, name):
 def test_the_hf_packages_swap_only_the_plant_component(root, kind):
     paper = ET.parse(root / "ssp" / f"EHSForceControl{kind}.ssd").getroot()
     hf = ET.parse(root / "ssp" / f"EHSForceControlHF{kind}.ssd").getroot()
+    controller = next(c for c in hf.iter(f"{{{NS['ssd']}}}Component") if c.get("name") == "controller")
+    bindings = controller.find("ssd:ParameterBindings", NS)
+    valve_range = bindings[-1]
+    assert valve_range.get("source") == "resources/fig3/valve_range.ssv"  # the controller limited to the valve's range
+    bindings.remove(valve_range)
     assert _without(hf, "plant") == _without(paper, "plant")
     plant = next(c for c in hf.iter(f"{{{NS['ssd']}}}Component") if c.get("name") == "plant")
     assert plant.get("source") == "resources/EHSPlantHF.fmu"
@@ -163,7 +168,7 @@ def test_the_hf_packages_swap_only_the_plant_component(root, kind):
 
 @pytest.mark.fmu
 def test_in_the_limit_the_hf_package_co_simulates_the_papers_result(built):
-    overrides = {f"plant.{k}": v for k, v in LIMIT.items()}
+    overrides = {f"plant.{k}": v for k, v in LIMIT.items()} | {"controller.saturate_output": False}
     paper = simulate_ssp(built / "ssp" / "native" / "EHSForceControl.ssp", "fig3", stop=2.5)
     hf = simulate_ssp(built / "ssp" / "native" / "EHSForceControlHF.ssp", "fig3", parameters=overrides, stop=2.5)
     assert np.abs(hf["plant.F"] - paper["plant.F"]).max() <= 1e-6
@@ -183,5 +188,6 @@ def test_the_reconstructed_piobc_fails_on_the_hf_plant_with_a_clear_error(built)
     from ehsfmu.cosim.master import CoSimulationError
 
     with pytest.raises(CoSimulationError, match=r"controller failed in doStep at t = 0\.0\d+ s: ChamberVolumeError") as info:
-        simulate_ssp(built / "ssp" / "native" / "EHSForceControlHF_PIOBC.ssp", "fig3", stop=0.5)
+        simulate_ssp(built / "ssp" / "native" / "EHSForceControlHF_PIOBC.ssp", "fig3", stop=0.5,
+                     parameters={"controller.saturate_output": False})
     assert info.value.component == "controller" and len(info.value.result) > 100
