@@ -156,11 +156,12 @@ def summary(rows: list[dict], band: float = 2.0, wide: float = 10.0, reference: 
 def hf_comparison(ssp_dir, scenario: str = "fig3", step: float | None = 1e-4, stop: float | None = None,
                   entrants=None, unlimited: bool = True) -> list[dict]:
     """Every contender on the higher-fidelity plant (``EHSForceControlHF*.ssp``); with ``unlimited``
-    also the variants without :data:`VARIANT_SETTINGS` (to show what the output limit is for)."""
+    also the variants with the output limit switched off (to show what it is for: the HF packages
+    limit the controller's output by default)."""
     entrants = list(entrants or contenders())
     if unlimited:
         entrants += [Contender(f"{c.name} (no output limit)", c.kind,
-                               {k: v for k, v in c.overrides.items() if k not in VARIANT_SETTINGS})
+                               {**c.overrides, **{k: not v for k, v in VARIANT_SETTINGS.items()}})
                      for c in entrants if c.overrides]
     rows = []
     for contender in entrants:
