@@ -160,6 +160,7 @@ def test_the_hf_packages_swap_only_the_plant_component(root, kind):
     bindings = controller.find("ssd:ParameterBindings", NS)
     valve_range = bindings[-1]
     assert valve_range.get("source") == "resources/fig3/valve_range.ssv"  # the controller limited to the valve's range
+    bindings[-2].tail = valve_range.tail  # the layout of the paper's SSD, for the comparison
     bindings.remove(valve_range)
     assert _without(hf, "plant") == _without(paper, "plant")
     plant = next(c for c in hf.iter(f"{{{NS['ssd']}}}Component") if c.get("name") == "plant")
