@@ -3,13 +3,14 @@
 Every user error (bad argument, unknown parameter, invalid value, missing or broken
 package, an FMU failing during the run) ends the program with exit status 2 (usage)
 or 1 (run) and one line on stderr; the rows computed before a run failed are still
-written to the requested CSV.
+written to the requested CSV. Output names are checked before anything runs.
 """
 from __future__ import annotations
 
 import argparse
 import math
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -20,9 +21,49 @@ DEFAULT_SSP = Path("ssp") / "EHSForceControl.ssp"
 EDITION_FOLDERS = {"native": Path("ssp") / "native", "pythonfmu": Path("ssp"), "fmi3": Path("ssp") / "fmi3"}
 
 
+#: What ``simulate --output`` writes by suffix, and the formats ``--plot`` draws.
+OUTPUT_SUFFIXES = {".csv": "CSV", ".parquet": "Parquet"}
+PLOT_SUFFIXES = {".png": "PNG", ".pdf": "PDF", ".svg": "SVG"}
+#: A number with a leading minus in any notation, which argparse would take for an option (``-1e-4``).
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.IGNORECASE)
+
+
+class UsageError(ValueError):
+    """A bad combination of arguments found after parsing: exit status 2, as argparse's own errors."""
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _attach_negative_values(argv: list[str]) -> list[str]:
+    """``--step -1e-4`` as ``--step=-1e-4``, so that the option's own check reports the value.
+
+    argparse reads a token such as ``-1e-4`` as an unknown option and answers "expected one
+    argument"; no option of ehsfmu is spelt like a number.
+    """
+    out = []
+    for token in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE_NUMBER.match(token):
+            out[-1] = f"{out[-1]}={token}"
+        else:
+            out.append(token)
+    return out
+
+
+def _check_file_name(option: str, path: Path | None, formats: dict[str, str]) -> None:
+    """Refuse an output name before anything runs: a folder, or a suffix with no format."""
+    if path is None:
+        return
+    *others, last = formats
+    suffixes = f"{', '.join(others)} or {last}" if others else last
+    if path.is_dir():
+        raise UsageError(f"{option} {path}: is a folder; name a file ending in {suffixes}")
+    if path.suffix.lower() not in formats:
+        found = f"unknown suffix {path.suffix!r}" if path.suffix else "no suffix"
+        raise UsageError(f"{option} {path}: {found}; name it ending in {suffixes} "
+                         f"({', '.join(formats.values())})")
 
 
 def _assignment(text: str) -> tuple[str, str]:
@@ -67,7 +108,9 @@ def _build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--output-interval", type=_positive, metavar="DT",
                           help="record every DT seconds, a whole multiple of the step (default: every step); "
                                "the printed metrics use every step")
-    simulate.add_argument("--plot", type=Path, help="PNG file with force, error and voltage")
+    simulate.add_argument("--plot", type=Path, help="PNG (or .pdf, .svg) file with force, error and voltage")
+    simulate.add_argument("--window", type=_positive, default=2.0,
+                          help="start of the steady window of the printed metrics [s] (default 2)")
 
     compare = commands.add_parser("compare", help="co-simulate several SSP packages on one scenario, "
                                                   "print their metrics side by side")
@@ -134,14 +177,18 @@ def _positive_list(text: str) -> list[float]:
 
 
 def _convergence(args) -> int:
+    from .cosim.ssp import read_ssp
+    from .studies.comparison import check_package
     from .studies.convergence import DEFAULT_STEPS, convergence_study, convergence_table, plot_convergence
 
     if args.workers < 1:
         raise ValueError(f"--workers {args.workers}: allowed range >= 1")
+    check_package(args.ssp)
+    # without --scenario the SSD's own bindings apply: name the scenario they bind (fig3 in the project's packages)
+    name = args.scenario or read_ssp(args.ssp).scenario or "default"
     rows = convergence_study(args.ssp, args.scenario, steps=args.steps or DEFAULT_STEPS, stop=args.stop,
                              gammas=args.gammas or (None,), overrides=dict(args.assignments),
                              log=lambda m: print(m, file=sys.stderr), workers=args.workers)
-    name = args.scenario or "default"
     args.outdir.mkdir(parents=True, exist_ok=True)
     table = convergence_table(rows)
     (args.outdir / f"convergence_{name}.md").write_text(
@@ -181,7 +228,29 @@ def _plot(result, path: Path) -> None:
     plt.close(fig)
 
 
+def _check_simulate_arguments(args) -> None:
+    """Everything about ``simulate``'s arguments that can be known before a package is opened."""
+    from .studies.comparison import check_package
+
+    check_package(args.ssp)
+    _check_file_name("--output", args.output, OUTPUT_SUFFIXES)
+    _check_file_name("--plot", args.plot, PLOT_SUFFIXES)
+    if args.output is not None and args.output.suffix.lower() == ".parquet":
+        from .cosim.results import file_sink  # refuses a Parquet name without pyarrow, and opens nothing
+
+        if args.engine == "libcosim":
+            raise UsageError(f"--output {args.output}: the libcosim engine writes CSV only")
+        file_sink(args.output)
+
+
+def _steady_samples(grid, window: float) -> int:
+    """How many communication points of ``grid`` are in the steady window (t_k >= window)."""
+    first = max(0, math.ceil((window - 1e-12 - grid.t0) / grid.h))
+    return max(0, grid.n + 1 - first)
+
+
 def _simulate(args) -> int:
+    _check_simulate_arguments(args)
     if args.engine == "libcosim":
         return _simulate_libcosim(args)
     from .cosim.master import CoSimulation, CoSimulationError
@@ -192,7 +261,7 @@ def _simulate(args) -> int:
     args.algorithm = args.algorithm or "gauss-seidel"
     with CoSimulation(args.ssp, args.scenario, dict(args.assignments)) as cosim:
         grid = cosim.grid(args.step, args.stop, output_interval=args.output_interval)
-        metrics = MetricsSink()
+        metrics = MetricsSink(window=args.window)
         sinks = [metrics] if metrics.applies(cosim.columns) else []
         writer = Decimated(file_sink(args.output), grid.every) if args.output is not None else None
         plot = Decimated(ArraySink(), max(grid.every, grid.n // 20000)) if args.plot is not None else None
@@ -221,17 +290,31 @@ def _simulate(args) -> int:
         _plot(plot.result, args.plot)
     print(f"{args.ssp.name}: scenario {scenario}, {grid.n} steps of {grid.h:g} s, {args.algorithm}"
           + (f", {writer.rows} rows in {args.output}" if writer is not None else ""))
-    if sinks and sinks[0] is metrics and grid.stop >= 2.0:
-        _print_metrics(metrics.metrics)
+    if sinks and sinks[0] is metrics:
+        _print_metrics(lambda: metrics.metrics, args.window, grid.t0 + grid.n * grid.h,
+                       _steady_samples(grid, args.window))
     return 0
 
 
-def _print_metrics(m) -> None:
-    print(f"max |e| after 2 s = {m.max_error:.4g} N, RMS e = {m.rms_error:.4g} N, "
-          f"peak |Vin| = {m.peak_vin:.4g} V, TV(Vin) after 2 s = {m.total_variation_vin:.4g} V")
+def _print_metrics(metrics, window: float, end: float, samples: int) -> None:
+    """The steady-state metrics with their window, or one line saying why there are none.
+
+    ``metrics`` is called only when the window holds two samples or more: one sample would
+    give max = RMS and no total variation, which describe nothing.
+    """
+    if samples < 2:
+        print(f"no steady-state metrics: the run ends at {end:g} s and the steady window starts at {window:g} s "
+              f"({samples} sample{'' if samples == 1 else 's'}); run past it (--stop) or move it (--window T0)")
+        return
+    m = metrics()
+    print(f"max |e| after {window:g} s = {m.max_error:.4g} N, RMS e = {m.rms_error:.4g} N, "
+          f"peak |Vin| = {m.peak_vin:.4g} V, TV(Vin) after {window:g} s = {m.total_variation_vin:.4g} V "
+          f"(window {window:g} to {end:g} s, {samples} samples)")
 
 
 def _simulate_libcosim(args) -> int:
+    import numpy as np
+
     from .cosim.libcosim_engine import simulate_ssp_libcosim
     from .cosim.master import CoSimulationError, write_csv
     from .studies.metrics import tracking_metrics
@@ -254,32 +337,38 @@ def _simulate_libcosim(args) -> int:
     names = result.dtype.names
     print(f"{args.ssp.name}: scenario {args.scenario or 'default'}, {len(result) - 1} steps of "
           f"{result['time'][1] - result['time'][0]:g} s, jacobi (libcosim)")
-    if {"reference.F_ref", "plant.F", "controller.Vin"} <= set(names) and result["time"][-1] >= 2.0:
+    if {"reference.F_ref", "plant.F", "controller.Vin"} <= set(names):
         rows = slice(1, None)  # libcosim's first row is before initialization
-        _print_metrics(tracking_metrics(result["time"][rows], result["reference.F_ref"][rows],
-                                        result["plant.F"][rows], result["controller.Vin"][rows]))
+        time = result["time"][rows]
+        _print_metrics(lambda: tracking_metrics(time, result["reference.F_ref"][rows], result["plant.F"][rows],
+                                                result["controller.Vin"][rows], window=args.window),
+                       args.window, float(time[-1]), int(np.count_nonzero(time >= args.window - 1e-12)))
     return 0
 
 
 def _compare(args) -> int:
     from .studies.comparison import compare_systems, comparison_markdown, parse_system, write_comparison
-    from .cosim.ssp import SspError
 
     systems = [parse_system(text) for text in args.ssps]
-    missing = [str(p) for p, _ in systems if not p.is_file()]
-    if missing:
-        raise SspError(f"no such SSP file: {', '.join(missing)}")
     if args.stop is not None and args.stop <= args.window:
-        raise ValueError(f"--stop {args.stop:g} must be after the window start {args.window:g} s")
+        raise UsageError(f"--stop {args.stop:g} must be after the window start {args.window:g} s")
+    if args.output is not None and args.output.is_dir():
+        raise UsageError(f"--output {args.output}: is a folder; name a file (.csv, else markdown)")
+    # a package that is missing or broken is a row with its error, as an FMU failing is
     rows = compare_systems(systems, args.scenario, step=args.step, stop=args.stop,
                            overrides=dict(args.assignments), window=args.window,
                            log=lambda m: print(m, file=sys.stderr))
-    print(f"scenario {args.scenario or 'default'}" + (f", h = {args.step:g} s" if args.step else ""))
+    scenario = args.scenario or "of each package's SSD (its parameter bindings)"
+    print(f"scenario {scenario}" + (f", h = {args.step:g} s" if args.step else ""))
     print(comparison_markdown(rows, args.window), end="")
     if args.output is not None:
         write_comparison(rows, args.output, args.window)
         print(args.output)
-    return 0 if all(row.metrics is not None for row in rows) else 1
+    failed = [row for row in rows if row.metrics is None]
+    if failed:
+        print(f"ehsfmu compare: {len(failed)} of {len(rows)} systems failed: "
+              f"{', '.join(row.ssp for row in failed)} (their rows give the reason)", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def _sweep(args) -> int:
@@ -319,6 +408,10 @@ def _figures(args) -> int:
     from .cosim.ssp import SspError
 
     ssp = args.ssp or EDITION_FOLDERS[args.edition] / DEFAULT_SSP.name
+    if ssp.is_dir():
+        from .studies.comparison import check_package
+
+        check_package(ssp)
     if not ssp.is_file():
         raise SspError(f"{ssp}: no such SSP package (build it with: python build_fmu.py)")
     if args.workers < 1:
@@ -352,10 +445,14 @@ def main(argv=None) -> int:
     from .cosim.master import CoSimulationError, ParameterError
     from .cosim.ssp import SspError
 
+    argv = _attach_negative_values(list(sys.argv[1:] if argv is None else argv))
     args = _build_parser().parse_args(argv)
     try:
         return {"build": _build, "simulate": _simulate, "compare": _compare, "sweep": _sweep, "figures": _figures,
                 "convergence": _convergence, "robustness": _robustness}[args.command](args)
+    except UsageError as error:
+        print(f"ehsfmu {args.command}: error: {' '.join(str(error).split())}", file=sys.stderr)
+        return 2
     except (SspError, ParameterError, CoSimulationError, FileNotFoundError, ValueError, ImportError,
             OSError) as error:
         message = " ".join(str(error).split())

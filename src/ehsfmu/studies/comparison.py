@@ -1,8 +1,9 @@
 """Several systems on one scenario, side by side: the metrics of :mod:`ehsfmu.studies.metrics` per system.
 
 Each SSP package is co-simulated through the same master with the same scenario,
-step, stop time and overrides; a system that cannot run (a parameter it does not
-have, an FMU failing) gets a row with its error instead of ending the comparison.
+step, stop time and overrides; a system that cannot run (a missing or broken package, a
+folder given as a package, a parameter it does not have, an FMU failing) gets a row with its
+error instead of ending the comparison.
 """
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ from ..cosim.master import CoSimulation, CoSimulationError, ParameterError
 from .metrics import TrackingMetrics, tracking_metrics
 from ..cosim.ssp import SspError, read_ssp
 
-__all__ = ["ComparisonRow", "parse_system", "compare_systems", "comparison_markdown", "write_comparison"]
+__all__ = ["ComparisonRow", "check_package", "parse_system", "compare_systems", "comparison_markdown",
+           "write_comparison"]
 
 COLUMNS = ("max_error", "rms_error", "time_into_1pct", "peak_vin", "total_variation_vin")
 
@@ -35,6 +37,17 @@ def _controller_name(ssp) -> str:
         return controller_kind(read_ssp(ssp).component("controller").source).name
     except (SspError, ValueError):
         return "?"
+
+
+def check_package(path) -> Path:
+    """``path`` as a :class:`~pathlib.Path`, unless it is a folder: then an :class:`SspError` naming the
+    packages it holds (a user who gives ``ssp/native`` means one of them)."""
+    path = Path(path)
+    if path.is_dir():
+        held = sorted(p.name for p in path.glob("*.ssp"))
+        listing = f"; it holds {', '.join(held[:4])}{', ...' if len(held) > 4 else ''}" if held else ""
+        raise SspError(f"{path}: is a folder, not an SSP package (a .ssp file){listing}")
+    return path
 
 
 def parse_system(text: str) -> tuple[Path, dict]:
@@ -64,6 +77,7 @@ def compare_systems(ssps, scenario: str | None = None, step: float | None = None
             log(f"co-simulating {name} ...")
         controller = _controller_name(ssp)
         try:
+            check_package(ssp)
             with CoSimulation(ssp, scenario, {**(overrides or {}), **own}) as cosim:
                 result = cosim.run(step=step, stop=stop)
         except (CoSimulationError, ParameterError, SspError, ValueError) as error:
