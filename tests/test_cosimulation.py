@@ -279,7 +279,7 @@ def test_cli_figures_writes_every_figure_and_the_table(native_ssp, tmp_path):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
     table = (tmp_path / "metrics.md").read_text().splitlines()
     rows = [line for line in table if line.startswith("| ")][1:]
-    assert len(rows) == 24  # the reconstructed PIOBC fails on the higher-fidelity plant: no row
+    assert len(rows) == 27  # on the higher-fidelity plant: the paper's law, its two variants, PIOBC and PI
     continuous = next(r for r in rows if r.startswith("| fig3 continuous"))
     cosim = next(r for r in rows if r.startswith("| fig3 co-simulation |"))
     assert float(continuous.split("|")[2]) < 1e-3 < float(cosim.split("|")[2])
