@@ -157,11 +157,11 @@ def test_the_hf_packages_swap_only_the_plant_component(root, kind):
     paper = ET.parse(root / "ssp" / f"EHSForceControl{kind}.ssd").getroot()
     hf = ET.parse(root / "ssp" / f"EHSForceControlHF{kind}.ssd").getroot()
     controller = next(c for c in hf.iter(f"{{{NS['ssd']}}}Component") if c.get("name") == "controller")
-    bindings = controller.find("ssd:ParameterBindings", NS)
-    valve_range = bindings[-1]
-    assert valve_range.get("source") == "resources/fig3/valve_range.ssv"  # the controller limited to the valve's range
-    bindings[-2].tail = valve_range.tail  # the layout of the paper's SSD, for the comparison
-    bindings.remove(valve_range)
+    (binding,) = controller.iter(f"{{{NS['ssd']}}}ParameterBinding")
+    # HOSMC and PIOBC: their set with the output limited to the valve's ±10 V (the PI's default already)
+    own = {"": "HOSMC_HF", "_PIOBC": "PIOBC_HF", "_PI": "PI"}[kind]
+    assert binding.get("source") == f"resources/fig3/{own}.ssv"
+    binding.set("source", f"resources/fig3/{own.removesuffix('_HF')}.ssv")
     assert _without(hf, "plant") == _without(paper, "plant")
     plant = next(c for c in hf.iter(f"{{{NS['ssd']}}}Component") if c.get("name") == "plant")
     assert plant.get("source") == "resources/EHSPlantHF.fmu"
