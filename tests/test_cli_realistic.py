@@ -1,14 +1,17 @@
 """The realistic actuator's packages as a user meets them: a variant selected alone gives the documented result.
 
-The packages ``EHSForceControlHF*.ssp`` limit the controller's output to the valve's ±10 V
-(``resources/<scenario>/valve_range.ssv``, bound after the controller's own set); the paper's
-packages do not, so the reproduction of the paper is unchanged.
+The packages ``EHSForceControlHF*.ssp`` limit the controller's output to the valve's ±10 V: HOSMC and
+PIOBC bind ``resources/<scenario>/<kind>_HF.ssv``, their kind's set plus ``saturate_output`` and
+``Vmax`` (one set per component, which every SSP tool applies: libcosim reads only the first binding
+of a component), and the PI's defaults are that limit already. The paper's packages do not limit
+the output, so the reproduction of the paper is unchanged.
 """
 from __future__ import annotations
 
 import re
 import subprocess
 import sys
+from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
@@ -99,14 +102,31 @@ def test_the_papers_fig3_metrics_are_those_of_the_unlimited_setting(native):
     assert np.abs(default["controller.Vin"]).max() > 20.0  # the paper's peak, above the valve's range
 
 
-def test_the_variables_and_the_parameter_set_state_the_requirement(built, root):
-    description = read_model_description(str(built / "fmus" / "native" / "HOSMCController.fmu"))
-    texts = {v.name: v.description for v in description.modelVariables}
+@pytest.mark.parametrize("edition", ["", "native", "fmi3"])
+def test_the_variables_state_the_requirement_in_every_edition(built, edition):
+    fmu = built / "fmus" / edition / "HOSMCController.fmu"
+    if not fmu.is_file():
+        pytest.skip(f"the {edition} edition was not built (no C compiler)")
+    texts = {v.name: v.description for v in read_model_description(str(fmu)).modelVariables}
     assert "saturate_output" in texts["disturbance_rejection"]
     assert "disturbance_rejection 1 and 2 need it" in texts["saturate_output"]
-    for scenario in SCENARIOS:
-        ssv = (root / "ssp" / scenario / "valve_range.ssv").read_text()
-        assert "+-10 V" in ssv and "disturbance-rejecting variants of HOSMC need it" in ssv
+
+
+@pytest.mark.parametrize("kind", ["HOSMC", "PIOBC"])
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_each_hf_set_is_its_kinds_set_with_the_valves_range(root, kind, scenario):
+    from fmpy.ssp.ssd import read_ssv
+
+    def values(name):
+        path = root / "ssp" / scenario / f"{name}.ssv"
+        description = ET.parse(path).getroot().get("description")
+        return description, {p.name: (p.type, p.value) for p in read_ssv(str(path)).parameters}
+
+    (description, hf), (_, own) = values(f"{kind}_HF"), values(kind)
+    assert hf == {**own, "saturate_output": ("Boolean", "true"), "Vmax": ("Real", "10")}
+    assert "+-10 V" in description and description.endswith("the HF packages bind this set")
+    plant = values("plantHF")[1]
+    assert float(plant["valve_input_range"][1]) == float(hf["Vmax"][1])
 
 
 def test_the_realistic_actuator_figure_runs_the_variants_as_a_user_selects_them(native):
@@ -125,3 +145,16 @@ def test_the_realistic_actuator_figure_runs_the_variants_as_a_user_selects_them(
     assert set(HF_VARIANTS["HOSMC integral (1)"]) == {"controller.disturbance_rejection"}
     for variant in HF_VARIANTS:
         assert errors[variant] * 20.0 <= errors["PI"] <= errors["HOSMC"]
+
+
+def test_libcosim_reading_the_hf_package_itself_applies_the_valves_range(native):
+    from ehsfmu.cosim.libcosim_engine import libcosim_available, simulate_ssp_libcosim
+
+    if not libcosim_available():
+        pytest.skip("libcosimpy is not installed")
+    result = simulate_ssp_libcosim(native / "EHSForceControlHF.ssp", "fig3", {"controller.disturbance_rejection": 1},
+                                   stop=2.5)
+    voltage = result["controller.Vin"][1:]  # the first row is before libcosim's initialization
+    assert np.abs(voltage).max() == 10.0
+    steady = result["time"][1:] >= 2.0
+    assert np.abs(result["reference.F_ref"][1:] - result["plant.F"][1:])[steady].max() <= DOCUMENTED[1][0]

@@ -335,7 +335,10 @@ def _simulate_libcosim(args) -> int:
     if args.plot is not None:
         _plot(result, args.plot)
     names = result.dtype.names
-    print(f"{args.ssp.name}: scenario {args.scenario or 'default'}, {len(result) - 1} steps of "
+    from .cosim.ssp import read_ssp
+
+    scenario = args.scenario or read_ssp(args.ssp).scenario  # libcosim applies the SSD's bindings
+    print(f"{args.ssp.name}: scenario {scenario}, {len(result) - 1} steps of "
           f"{result['time'][1] - result['time'][0]:g} s, jacobi (libcosim)")
     if {"reference.F_ref", "plant.F", "controller.Vin"} <= set(names):
         rows = slice(1, None)  # libcosim's first row is before initialization
