@@ -19,10 +19,12 @@ dataclasses of :mod:`ehsfmu.models.parameters`):
     the FMU's variable table (name, value reference, type, causality, place in the
     instance, start value, allowed range and its text) and its model descriptor.
 
-The compiler is the system's (``$CC``, ``cc`` or ``gcc``), with strict flags and no
-value-changing optimisation (:data:`CFLAGS`): no fast-math and no contraction of
-``a*b + c`` into one rounding, so the C models compute what the Python models
-compute, operation by operation.
+Every FMU carries a binary for each platform of :mod:`ehsfmu.fmi.toolchains` (x86-64
+Linux with the system's compiler, ``$CC``, ``cc`` or ``gcc``; x86-64 Windows and aarch64
+Linux with the distribution's cross compilers), all compiled from the same sources with
+the same strict flags and no value-changing optimisation (:data:`CFLAGS`): no fast-math
+and no contraction of ``a*b + c`` into one rounding, so the C models compute what the
+Python models compute, operation by operation, on every platform.
 """
 from __future__ import annotations
 
@@ -31,16 +33,18 @@ import os
 import shutil
 import subprocess
 import sys
+import warnings
 from dataclasses import fields, is_dataclass
 from pathlib import Path
 
 from ..models import parameters as parameter_module
 from ..models.interfaces import INTERFACES, Interface, Variable
+from .toolchains import HOST, TOOLCHAINS, Toolchain
 
 __all__ = ["NATIVE_DIR", "MODEL_MODULES", "CFLAGS", "NativeBuildError", "find_compiler", "generate_sources",
            "compile_shared", "model_sources", "harness_sources", "parameter_structs", "build_model_library",
            "ctypes_structure", "to_ctypes", "guid_of", "model_table", "build_native_fmu", "build_native_edition",
-           "compile_line", "fmi_headers", "PLATFORM"]
+           "compile_line", "fmi_headers", "PLATFORM", "build_native_editions"]
 
 #: The C sources of the native edition.
 NATIVE_DIR = Path(__file__).resolve().parent / "native"
@@ -219,8 +223,8 @@ def fmi_headers(fmi_version: int) -> list[Path]:
     return [Path(fmpy.__file__).parent / "c-code" / name for name in names]
 
 
-#: The platform folder of binaries in an FMU, by FMI version (this build is for Linux x86-64).
-PLATFORM = {2: "linux64", 3: "x86_64-linux"}
+#: The platform folder of binaries in an FMU of the build machine's platform, by FMI version.
+PLATFORM = {2: HOST.fmi2_folder, 3: HOST.fmi3_folder}
 
 
 def fmu_sources(name: str, fmi_version: int, generated: Path) -> list[Path]:
@@ -228,69 +232,217 @@ def fmu_sources(name: str, fmi_version: int, generated: Path) -> list[Path]:
     return [*model_sources(), *harness_sources(fmi_version), Path(generated) / f"{name}_model.c"]
 
 
-def compile_line(name: str, fmi_version: int) -> str:
-    """The command that builds the FMU's binary from its ``sources/`` folder (documented in the FMU)."""
+def compile_line(name: str, fmi_version: int, platform: str = "x86_64-linux") -> str:
+    """The command that builds the FMU's binary for ``platform`` in its ``sources/`` folder.
+
+    ``platform`` is an FMI 3.0 platform tuple: ``*-linux`` (and any other ELF system) gives
+    the ``cc -shared`` line, ``*-darwin`` the ``cc -dynamiclib`` line of macOS,
+    ``x86_64-windows`` the MinGW-w64 line.
+    """
     files = " ".join(p.name for p in fmu_sources(name, fmi_version, Path(".")))
-    return f"cc -shared {' '.join(CFLAGS)} -I. {files} -o {name}.so -lm"
+    flags = " ".join(CFLAGS)
+    if platform.endswith("-darwin"):
+        return f"cc -dynamiclib {flags} -I. {files} -o {name}.dylib -lm"
+    if platform.endswith("-windows"):
+        return f"x86_64-w64-mingw32-gcc -shared {flags} -static-libgcc -s -I. {files} -o {name}.dll -lm"
+    return f"cc -shared {flags} -I. {files} -o {name}.so -lm"
 
 
-def _write_sources(archive, name: str, fmi_version: int, generated: Path) -> None:
+def _sources_readme(name: str, fmi_version: int, platforms) -> str:
+    carried = ", ".join(f"{t.name} (binaries/{t.folder(fmi_version)})" for t in platforms)
+    darwin = "darwin64" if fmi_version == 2 else "aarch64-darwin or x86_64-darwin"
+    return (f"C99 sources of the native FMI {fmi_version}.0 FMU {name} (ehsfmu). The FMU carries the binaries "
+            f"of {carried}.\n"
+            "For another platform, build the binary in this folder with the line for it and put it into "
+            "binaries/<platform>/ of the FMU:\n\n"
+            f"  Linux and other ELF systems:\n    {compile_line(name, fmi_version)}\n"
+            f"  macOS (binaries/{darwin}):\n    {compile_line(name, fmi_version, 'aarch64-darwin')}\n"
+            f"  Windows with MinGW-w64 (binaries/{'win64' if fmi_version == 2 else 'x86_64-windows'}):\n"
+            f"    {compile_line(name, fmi_version, 'x86_64-windows')}\n"
+            f"  Windows with MSVC: cl /LD /O2 /fp:precise *.c /Fe{name}.dll\n\n"
+            "The flags keep IEEE arithmetic as written (no fast-math, no fused multiply-add), so the binary "
+            "computes what the Python models compute.\n")
+
+
+def _write_sources(archive, name: str, fmi_version: int, generated: Path, platforms) -> None:
     headers = [*sorted((NATIVE_DIR / "models").glob("*.h")), NATIVE_DIR / "harness" / "harness.h",
                NATIVE_DIR / "harness" / "instance.h", Path(generated) / "parameters.h",
                Path(generated) / "signals.h", *fmi_headers(fmi_version)]
     for path in [*fmu_sources(name, fmi_version, generated), *headers]:
         archive.write(path, f"sources/{path.name}")
-    archive.writestr("sources/README.txt", (
-        f"C99 sources of the native FMI {fmi_version}.0 FMU {name} (ehsfmu). Build its binary with\n\n"
-        f"    {compile_line(name, fmi_version)}\n\n"
-        "and put it in binaries/<platform>/ of the FMU. The flags keep IEEE arithmetic as written "
-        "(no fast-math, no fused multiply-add), so the binary computes what the Python models compute. "
-        "On Windows (MSVC): cl /LD /O2 /fp:precise *.c /Fe" + name + ".dll\n"))
+    archive.writestr("sources/README.txt", _sources_readme(name, fmi_version, platforms))
 
 
-def build_native_fmu(name: str, dest: Path, fmi_version: int = 2, extra_flags=(), work: Path | None = None) -> Path:
-    """Build the native FMU ``dest/<name>.fmu`` (FMI ``fmi_version``) with its binary and ``sources/``.
+def _run(command: list[str]) -> None:
+    try:
+        run = subprocess.run(command, capture_output=True, text=True)
+    except OSError as error:
+        raise NativeBuildError(f"{command[0]}: {error}") from None
+    if run.returncode != 0:
+        raise NativeBuildError(f"{' '.join(command)}\n{run.stderr.strip()}")
+
+
+class _PlatformBuild:
+    """The objects of one platform, each C file compiled once, and the FMU binaries linked from them."""
+
+    def __init__(self, toolchain: Toolchain, compiler: str, folder: Path, include: list[Path], extra_flags):
+        self.toolchain, self.compiler, self.folder = toolchain, compiler, folder
+        self.include, self.extra_flags = include, tuple(extra_flags)
+        folder.mkdir(parents=True, exist_ok=True)
+
+    def object_of(self, source: Path) -> Path:
+        return self.folder / (Path(source).stem + ".o")
+
+    def compile(self, source: Path) -> None:
+        _run([self.compiler, "-c", *CFLAGS, *self.extra_flags,
+              *(f"-I{p}" for p in self.include), str(source), "-o", str(self.object_of(source))])
+
+    def link(self, name: str, sources) -> Path:
+        target = self.folder / (name + self.toolchain.extension)
+        _run([self.compiler, "-shared", *self.toolchain.link_flags, *self.extra_flags,
+              *(str(self.object_of(s)) for s in sources), "-o", str(target), "-lm"])
+        return target
+
+
+def _parallel(function, items) -> list:
+    """``function`` on every item, as many at once as the machine has cores (compilers are processes)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    items = list(items)
+    with ThreadPoolExecutor(max_workers=max(1, min(len(items), os.cpu_count() or 1))) as pool:
+        return list(pool.map(function, items))
+
+
+def _usable_toolchains(toolchains, warn: bool) -> list[tuple[Toolchain, str]]:
+    """The toolchains whose compiler is installed, with its path; a warning names each missing one."""
+    usable = []
+    for toolchain in toolchains:
+        compiler = toolchain.find()
+        if compiler:
+            usable.append((toolchain, compiler))
+        elif toolchain is HOST:
+            raise NativeBuildError("no C compiler (cc, gcc or $CC)")
+        elif warn:
+            warnings.warn(f"no {toolchain.name} compiler ({toolchain.compiler}, Debian package {toolchain.package}):"
+                          f" the native FMUs are built without {toolchain.name} binaries", stacklevel=4)
+    return usable
+
+
+def build_native_editions(folders: dict, extra_flags=(), toolchains=TOOLCHAINS, names=None,
+                          work: Path | None = None) -> list[Path]:
+    """Every native FMU of the FMI versions of ``folders`` (``{2: dir, 3: dir}``), for every platform.
+
+    Each C file is compiled once per platform (the model files and ``instance.c`` serve both
+    FMI versions and every FMU), the compilers run in parallel, and each FMU's binaries are
+    linked from those objects. A platform whose cross compiler is missing is left out with
+    one warning naming the compiler and its package; a platform whose compiler fails is
+    left out with a warning holding the compiler's message. An FMU is written only once all
+    its binaries are built.
+
+    Parameters
+    ----------
+    folders : dict
+        The destination folder of each FMI version to build (2 and/or 3).
+    extra_flags : sequence of str
+        More compiler flags (sanitizers, for tests), given to every platform.
+    toolchains : sequence of Toolchain
+        The platforms to build for; the host's (:data:`~ehsfmu.fmi.toolchains.HOST`) must be one.
+    names : sequence of str, optional
+        The FMUs to build (default: all seven).
+
+    Raises
+    ------
+    NativeBuildError
+        If there is no host C compiler or the sources do not compile with it.
+    """
+    import tempfile
+
+    names = list(INTERFACES) if names is None else list(names)
+    versions = sorted(folders)
+    usable = _usable_toolchains(toolchains, warn=True)
+    with tempfile.TemporaryDirectory(prefix="ehsfmu_native_", dir=work) as tmp:
+        generated = generate_sources(Path(tmp) / "generated")
+        include = [NATIVE_DIR / "models", NATIVE_DIR / "harness", generated, fmi_headers(2)[0].parent]
+        builds = [_PlatformBuild(t, compiler, Path(tmp) / t.name, include, extra_flags) for t, compiler in usable]
+        sources = sorted({s for name in names for v in versions for s in fmu_sources(name, v, generated)})
+        failed = _compile_everywhere(builds, sources)
+        builds = [b for b in builds if b.toolchain.name not in failed]
+        jobs = [(b, name, v) for b in builds for name in names for v in versions]
+        binaries = dict(zip(((b.toolchain, n, v) for b, n, v in jobs),
+                            _parallel(lambda job: job[0].link(f"{job[1]}.fmi{job[2]}",
+                                                              fmu_sources(job[1], job[2], generated)), jobs)))
+        platforms = [b.toolchain for b in builds]
+        return [_write_fmu(name, Path(folders[v]), v, generated,
+                           {t: binaries[(t, name, v)] for t in platforms}) for v in versions for name in names]
+
+
+def _compile_everywhere(builds, sources) -> set[str]:
+    """Compile ``sources`` for every platform; the names of the cross platforms that failed (warned)."""
+    def attempt(job):
+        build, source = job
+        try:
+            build.compile(source)
+        except NativeBuildError as error:
+            return build.toolchain.name, error
+        return None
+
+    failures = {}
+    for outcome in _parallel(attempt, [(b, s) for b in builds for s in sources]):
+        if outcome and outcome[0] not in failures:
+            failures[outcome[0]] = outcome[1]
+    if HOST.name in failures:
+        raise failures[HOST.name]
+    for platform, error in failures.items():
+        warnings.warn(f"the {platform} binaries did not compile, the native FMUs are built without them: {error}",
+                      stacklevel=4)
+    return set(failures)
+
+
+def _write_fmu(name: str, dest: Path, fmi_version: int, generated: Path, binaries: dict) -> Path:
+    """Write ``dest/<name>.fmu``: description, one binary per platform, ``sources/``."""
+    import zipfile
+
+    from .. import __version__
+    from .model_description import fmi2_model_description, fmi3_build_description, fmi3_model_description
+
+    interface = INTERFACES[name]
+    tool = f"ehsfmu {__version__} (native edition)"
+    describe = fmi2_model_description if fmi_version == 2 else fmi3_model_description
+    description = describe(interface, guid_of(interface), tool)
+    dest.mkdir(parents=True, exist_ok=True)
+    target = dest / f"{name}.fmu"
+    partial = dest / f".{name}.fmu.part"
+    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("modelDescription.xml", description)
+        for toolchain, binary in binaries.items():
+            archive.write(binary, f"binaries/{toolchain.folder(fmi_version)}/{name}{toolchain.extension}")
+        _write_sources(archive, name, fmi_version, generated, list(binaries))
+        if fmi_version == 3:
+            archive.writestr("sources/buildDescription.xml",
+                             fmi3_build_description(name, [p.name for p in fmu_sources(name, 3, generated)]))
+    os.replace(partial, target)
+    return target
+
+
+def build_native_fmu(name: str, dest: Path, fmi_version: int = 2, extra_flags=(), work: Path | None = None,
+                     toolchains=(HOST,)) -> Path:
+    """Build the native FMU ``dest/<name>.fmu`` (FMI ``fmi_version``) with its binaries and ``sources/``.
+
+    By default only for the build machine's platform; ``toolchains=TOOLCHAINS`` for every platform
+    (as :func:`build_native_edition` does).
 
     Raises
     ------
     NativeBuildError
         If there is no C compiler or the sources do not compile.
     """
-    import tempfile
-    import zipfile
-
-    from .. import __version__
-    from .model_description import fmi2_model_description
-
-    interface = INTERFACES[name]
-    dest = Path(dest)
-    dest.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="ehsfmu_native_", dir=work) as tmp:
-        generated = generate_sources(Path(tmp) / "generated")
-        binary = Path(tmp) / f"{name}.so"
-        include = [NATIVE_DIR / "models", NATIVE_DIR / "harness", generated, fmi_headers(fmi_version)[0].parent]
-        compile_shared(fmu_sources(name, fmi_version, generated), binary, include, extra_flags)
-        tool = f"ehsfmu {__version__} (native edition)"
-        if fmi_version == 2:
-            description = fmi2_model_description(interface, guid_of(interface), tool)
-        else:
-            from .model_description import fmi3_build_description, fmi3_model_description
-
-            description = fmi3_model_description(interface, guid_of(interface), tool)
-        target = dest / f"{name}.fmu"
-        with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
-            archive.writestr("modelDescription.xml", description)
-            archive.write(binary, f"binaries/{PLATFORM[fmi_version]}/{name}.so")
-            _write_sources(archive, name, fmi_version, generated)
-            if fmi_version == 3:
-                archive.writestr("sources/buildDescription.xml",
-                                 fmi3_build_description(name, [p.name for p in fmu_sources(name, 3, generated)]))
+    (target,) = build_native_editions({fmi_version: dest}, extra_flags, toolchains, names=[name], work=work)
     return target
 
 
-def build_native_edition(dest: Path, fmi_version: int = 2, extra_flags=()) -> list[Path]:
-    """Every native FMU of one FMI version into ``dest``."""
-    return [build_native_fmu(name, dest, fmi_version, extra_flags) for name in INTERFACES]
+def build_native_edition(dest: Path, fmi_version: int = 2, extra_flags=(), toolchains=TOOLCHAINS) -> list[Path]:
+    """Every native FMU of one FMI version into ``dest``, for every platform whose compiler is installed."""
+    return build_native_editions({fmi_version: dest}, extra_flags, toolchains)
 
 
 def compile_shared(sources, target: Path, include: list[Path], extra_flags=(), defines=(),
@@ -305,14 +457,8 @@ def compile_shared(sources, target: Path, include: list[Path], extra_flags=(), d
     compiler = compiler or find_compiler()
     if compiler is None:
         raise NativeBuildError("no C compiler (cc, gcc or $CC)")
-    command = [compiler, "-shared", *CFLAGS, *extra_flags, *(f"-I{p}" for p in include),
-               *(f"-D{d}" for d in defines), *map(str, sources), "-o", str(target), "-lm"]
-    try:
-        run = subprocess.run(command, capture_output=True, text=True)
-    except OSError as error:
-        raise NativeBuildError(f"{compiler}: {error}") from None
-    if run.returncode != 0:
-        raise NativeBuildError(f"{' '.join(command)}\n{run.stderr.strip()}")
+    _run([compiler, "-shared", *CFLAGS, *extra_flags, *(f"-I{p}" for p in include),
+          *(f"-D{d}" for d in defines), *map(str, sources), "-o", str(target), "-lm"])
     return Path(target)
 
 
