@@ -19,7 +19,7 @@ from pathlib import Path
 
 from .cosim.ssp import pack_ssp
 from .fmi.crosscheck import write_cross_check
-from .fmi.native_edition import NativeBuildError, build_native_edition, find_compiler
+from .fmi.native_edition import NativeBuildError, build_native_editions, find_compiler
 from .fmi.pythonfmu_edition import FMU_SCRIPTS, build_fmu, compile_status_layer
 
 __all__ = ["build_all", "EDITIONS"]
@@ -60,12 +60,11 @@ def _build_native(fmu_dir: Path, built: list[Path]) -> list[str]:
     if find_compiler() is None:
         warnings.warn("no C compiler (cc, gcc or $CC): only the pythonfmu edition is built", stacklevel=3)
         return []
-    editions = []
-    for edition, version in (("native", 2), ("fmi3", 3)):
-        try:
-            built += build_native_edition(fmu_dir / EDITIONS[edition], fmi_version=version)
-        except NativeBuildError as error:
-            warnings.warn(f"the native FMI {version}.0 edition did not build: {error}", stacklevel=3)
-            continue
-        editions.append(edition)
+    folders = {2: fmu_dir / EDITIONS["native"], 3: fmu_dir / EDITIONS["fmi3"]}
+    try:
+        built += build_native_editions(folders)
+    except NativeBuildError as error:
+        warnings.warn(f"the native editions did not build: {error}", stacklevel=3)
+        return []
+    editions = ["native", "fmi3"]
     return editions
