@@ -11,6 +11,7 @@ A missing tool (cross compiler, Wine, qemu-aarch64) skips its tests with a messa
 """
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import warnings
@@ -214,7 +215,8 @@ def test_the_windows_dll_needs_only_kernel32_and_msvcrt_and_exports_only_fmi_fun
             table = subprocess.run([objdump, "-p", str(dll)], capture_output=True, text=True, check=True).stdout
             imports = sorted(line.split(":", 1)[1].strip() for line in table.splitlines() if "DLL Name" in line)
             assert imports == ["KERNEL32.dll", "msvcrt.dll"], (name, version)
-            exports = table.split("[Ordinal/Name Pointer] Table", 1)[1].split("\n\n", 1)[0].split()[1::2]
+            names = table.split("[Ordinal/Name Pointer] Table", 1)[1].split("\n\n", 1)[0]
+            exports = re.findall(r"\[\s*\d+\] (\S+)", names)
             assert exports and all(e.startswith(prefix) for e in exports), (name, version, exports)
 
 
@@ -281,13 +283,19 @@ def test_a_cross_compiler_that_fails_leaves_its_platform_out_with_its_message(tm
 # --- the fig3 loop on every platform ----------------------------------------------------------
 
 def test_the_linux_loop_host_reproduces_the_projects_master(loop):
-    version, package, _, linux = loop
+    version, package, folder, linux = loop
     run = simulate_ssp(package, "fig3", stop=FIG3_STOP)
     after = run["time"] >= ERROR_AFTER - 1e-12
     error = abs(run["reference.F_ref"] - run["plant.F"])[after].max()
     assert linux["max_error"][1] == pytest.approx(error, rel=1e-9)
     assert 1.0 < linux["max_error"][1] < 5.0
-    assert linux["plant 0"][1] == pytest.approx(run["plant.F"][-1], rel=1e-9)
+    stems = {c.name: Path(c.source).stem for c in read_ssp(package, "fig3").components}
+    for component, outputs in WATCHED.items():
+        description = read_model_description(str(folder / stems[component]))
+        refs = {v.name: v.valueReference for v in description.modelVariables}
+        for output in outputs:
+            final = run[f"{component}.{output}"][-1]
+            assert linux[f"{component} {refs[output]}"][1] == pytest.approx(final, rel=1e-9, abs=1e-9), output
 
 
 @pytest.mark.parametrize("platform", CROSS)
