@@ -110,9 +110,9 @@ def _unpacked_package(built, version: int, folder: Path) -> Path:
 
 
 def _plan(package: Path, unpacked: Path, version: int, platform: str, parameters: dict | None = None,
-          libraries: dict | None = None) -> str:
-    """The loop host's plan of the package's fig3 scenario for one platform's binaries."""
-    system = read_ssp(package, "fig3")
+          libraries: dict | None = None, scenario: str = "fig3", stop: float = FIG3_STOP) -> str:
+    """The loop host's plan of one scenario of the package for one platform's binaries."""
+    system = read_ssp(package, scenario)
     components = {c.name: c for c in system.components}
     kinds = {"Real": "r", "Integer": "i", "Boolean": "b"}
     lines, refs = [], {}
@@ -138,7 +138,7 @@ def _plan(package: Path, unpacked: Path, version: int, platform: str, parameters
     for name, outputs in WATCHED.items():
         lines += [f"watch {name} {refs[name][output]}" for output in outputs]
     lines.append(f"error reference {refs['reference']['F_ref']} plant {refs['plant']['F']} {ERROR_AFTER}")
-    lines.append(f"run 1e-4 {FIG3_STOP}")
+    lines.append(f"run 1e-4 {stop!r}")
     return "\n".join(lines) + "\n"
 
 
@@ -372,3 +372,70 @@ def test_the_documented_rebuild_command_for_this_platform_runs_from_sources(loop
     rebuilt = _run_host(hosts, HOST.name, _plan(package, folder, version, HOST.name,
                                                 libraries={"HOSMCController": binary}))
     assert _results(rebuilt) == linux
+
+
+# --- the platforms' C math libraries ----------------------------------------------------------
+
+LIBM_PROBE = Path(__file__).parent / "c_host" / "libm_probe.c"
+
+
+def _probe_calls(count: int = 4000) -> list[str]:
+    """Calls of the libm functions the models use, on arguments of the ranges they meet."""
+    import random
+    import struct
+
+    def bits(x: float) -> str:
+        return format(struct.unpack("<Q", struct.pack("<d", x))[0], "x")
+
+    draw = random.Random(20261217)
+    calls = []
+    for _ in range(count):
+        calls += [f"sin {bits(draw.uniform(-1e3, 1e3))}", f"cos {bits(draw.uniform(-1e3, 1e3))}",
+                  f"exp {bits(draw.uniform(-700.0, 700.0))}", f"expm1 {bits(draw.uniform(-40.0, 40.0))}",
+                  f"log {bits(draw.uniform(0.0, 1e9))}", f"tanh {bits(draw.uniform(-20.0, 20.0))}",
+                  f"sqrt {bits(draw.uniform(0.0, 1e12))}",
+                  f"pow {bits(draw.uniform(0.0, 1e7))} {bits(draw.choice([2.0, 3.0, 0.5, draw.uniform(-3, 3)]))}"]
+    return calls
+
+
+def _probe(platform: str, tmp_path: Path, calls: list[str]) -> list[int]:
+    toolchain = PLATFORMS[platform]
+    compiler, runner = _compiler(toolchain), _runner(toolchain)
+    windows = platform.endswith("-windows")
+    program = tmp_path / (platform + (".exe" if windows else ""))
+    flags = ["-std=c99", "-O2", "-fno-fast-math", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+    flags += ["-D__USE_MINGW_ANSI_STDIO=1", "-static"] if windows else []
+    subprocess.run([compiler, *flags, str(LIBM_PROBE), "-o", str(program), "-lm"], check=True)
+    run = subprocess.run([*runner, str(program)], input="\n".join(calls) + "\n", capture_output=True, text=True,
+                         env=_environment(toolchain), timeout=600, check=True)
+    return [int(word, 16) for word in run.stdout.split()]
+
+
+def _libm_differences(platform: str, tmp_path: Path) -> dict:
+    """``{function: (calls that differ from glibc x86-64, largest relative difference)}``."""
+    import struct
+
+    calls = _probe_calls()
+    ours, theirs = _probe(HOST.name, tmp_path, calls), _probe(platform, tmp_path, calls)
+    assert len(ours) == len(theirs) == len(calls)
+    value = lambda b: struct.unpack("<d", struct.pack("<Q", b))[0]  # noqa: E731
+    found: dict = {}
+    for call, a, b in zip(calls, ours, theirs):
+        if a != b:
+            name = call.split()[0]
+            count, largest = found.get(name, (0, 0.0))
+            found[name] = (count + 1, max(largest, abs(value(a) - value(b)) / abs(value(a))))
+    return found
+
+
+def test_aarch64_glibc_computes_every_libm_function_of_the_models_as_x86_64_glibc(tmp_path):
+    assert _libm_differences("aarch64-linux", tmp_path) == {}
+
+
+def test_windows_libm_differs_from_glibc_only_in_the_last_bits_and_in_the_functions_documented(tmp_path):
+    differences = _libm_differences("x86_64-windows", tmp_path)
+    print("x86_64-windows libm vs glibc (calls of 4000 that differ, largest relative difference):", differences)
+    # MinGW-w64's libm (x87 code, double rounding) is not glibc's: docs/platforms.md lists these.
+    assert set(differences) <= {"sin", "cos", "exp", "expm1", "log", "tanh", "sqrt", "pow"}
+    assert {"pow", "sin", "cos", "expm1", "tanh"} <= set(differences)
+    assert all(largest < 1e-12 for _, largest in differences.values()), differences
