@@ -101,8 +101,8 @@ def _host_path(path: Path, platform: str) -> str:
     return "Z:" + str(path).replace("/", "\\") if platform.endswith("-windows") else str(path)
 
 
-def _unpacked_package(built, version: int, folder: Path) -> Path:
-    package = built / "ssp" / EDITIONS[version] / "EHSForceControl.ssp"
+def _unpacked_package(built, version: int, folder: Path, stem: str = "EHSForceControl") -> Path:
+    package = built / "ssp" / EDITIONS[version] / f"{stem}.ssp"
     zipfile.ZipFile(package).extractall(folder)
     for fmu in (folder / "resources").glob("*.fmu"):
         zipfile.ZipFile(fmu).extractall(folder / fmu.stem)
@@ -305,6 +305,15 @@ def test_the_cross_platform_binaries_run_fig3_bit_for_bit_as_on_linux(loop, host
     assert set(theirs) == set(linux) and "max_error" in theirs
     differences = {label: (linux[label], theirs[label]) for label in linux if linux[label][0] != theirs[label][0]}
     assert not differences, f"{platform} differs from x86_64-linux: {differences}"
+
+
+@pytest.mark.parametrize("platform", CROSS)
+def test_the_realistic_actuators_loop_runs_bit_for_bit_as_on_linux(built, hosts, tmp_path, platform):
+    """The HF plant calls tanh (Coulomb friction), the one libm function the Windows DLL takes from msvcrt.dll."""
+    package = _unpacked_package(built, 2, tmp_path, "EHSForceControlHF")
+    linux, theirs = (_results(_run_host(hosts, p, _plan(package, tmp_path, 2, p))) for p in (HOST.name, platform))
+    assert 10.0 < linux["max_error"][1] < 100.0
+    assert theirs == linux
 
 
 @pytest.mark.parametrize("platform", CROSS)
