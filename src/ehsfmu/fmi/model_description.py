@@ -1,18 +1,30 @@
 """FMI model descriptions: units, output dependencies, and the native edition's descriptions.
 
 Both editions declare the same variables (:mod:`ehsfmu.models.interfaces`) with the same
-units. pythonfmu 0.7.0 writes neither units nor output dependencies:
-:func:`complete_model_description` adds a ``UnitDefinitions`` element with the SI
-base-unit exponents of every unit used, ``unit=`` on every real variable, and empty
-output dependencies (no output of these FMUs depends directly on an input: all are
-computed in ``doStep`` or at the end of initialization, outputs have ``initial="exact"``,
-so there are no InitialUnknowns). The native edition's FMI 2.0 description is written
-in pythonfmu's form and completed the same way, so the two editions' descriptions
-differ only in the generation tool, the GUID and the capability flags.
+units. pythonfmu 0.7.0 writes neither units nor output dependencies, and declares every
+output ``initial="exact"`` with start 0: :func:`complete_model_description` adds a
+``UnitDefinitions`` element with the SI base-unit exponents of every unit used, ``unit=``
+on every real variable, and the true model structure:
+
+- every output is computed at the end of initialization, so it is ``initial="calculated"``
+  (no start value) and an ``InitialUnknown`` whose dependencies are the inputs its value
+  after initialization depends on (declared with the interface table,
+  :meth:`ehsfmu.models.interfaces.Interface.initial_inputs`) and the FMU's parameters (all
+  of them: conservative, no parameter dependency is hidden);
+- no output depends directly on an input at a communication point (each is computed in
+  ``doStep`` from the inputs set before it): ``Outputs`` with ``dependencies=""``;
+- a ``DefaultExperiment`` with the stop time and step of the scenario the FMU is made for
+  (:attr:`ehsfmu.models.interfaces.Interface.default_experiment`).
+
+The native edition's FMI 2.0 description is written in pythonfmu's form and completed the
+same way, so the two editions' descriptions differ only in the generation tool, the GUID and
+the capability flags; its FMI 3.0 description declares the same structure by value reference.
 """
 from __future__ import annotations
 
 from xml.etree import ElementTree as ET
+
+from ..models.interfaces import INTERFACES
 
 __all__ = ["SI_UNITS", "complete_model_description", "fmi2_model_description", "LOG_CATEGORIES",
            "FMI3_TYPES", "FMI3_LOG_CATEGORIES", "fmi3_model_description", "fmi3_build_description"]
@@ -45,26 +57,46 @@ def complete_model_description(xml_text: bytes, units: dict[str, str]) -> bytes:
         position = list(root).index(root.find("LogCategories"))
     root.insert(position, definitions)
 
+    interface = INTERFACES[root.get("modelName")]
+    if root.find("DefaultExperiment") is None:
+        root.insert(list(root).index(root.find("ModelVariables")), _default_experiment(interface))
+
     variables = root.find("ModelVariables")
-    outputs = []
+    index_of, outputs, parameters = {}, [], []
     for index, var in enumerate(variables.findall("ScalarVariable"), start=1):
+        index_of[var.get("name")] = index
         real = var.find("Real")
         unit = units.get(var.get("name"), "")
         if real is not None and unit:
             real.set("unit", unit)
         if var.get("causality") == "output":
-            outputs.append(index)
+            var.set("initial", "calculated")
+            for element in var:
+                element.attrib.pop("start", None)
+            outputs.append(var.get("name"))
+        elif var.get("causality") == "parameter":
+            parameters.append(index)
     structure = root.find("ModelStructure")
     for child in list(structure):
         structure.remove(child)
     if outputs:
         node = ET.SubElement(structure, "Outputs")
-        for index in outputs:
-            ET.SubElement(node, "Unknown", index=str(index), dependencies="")
+        for name in outputs:
+            ET.SubElement(node, "Unknown", index=str(index_of[name]), dependencies="")
+        node = ET.SubElement(structure, "InitialUnknowns")
+        for name in outputs:
+            knowns = sorted([index_of[n] for n in interface.initial_inputs(name)] + parameters)
+            ET.SubElement(node, "Unknown", index=str(index_of[name]), dependencies=" ".join(map(str, knowns)))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
+
+
+def _default_experiment(interface) -> ET.Element:
+    """``DefaultExperiment``: 0 to the scenario's stop time at its communication step."""
+    stop, step = interface.default_experiment
+    return ET.Element("DefaultExperiment", startTime="0.0", stopTime=repr(float(stop)), stepSize=repr(float(step)))
 
 
 #: The log categories of every FMU of the project (pythonfmu's, kept by the native edition).
@@ -131,8 +163,10 @@ def fmi3_model_description(interface, guid: str, generation_tool: str) -> bytes:
     The variables are those of :func:`fmi2_model_description` (same value references, names,
     descriptions, units and start values; Real is Float64, Integer Int32), plus the
     independent variable ``time`` that FMI 3.0 requires, with the first value reference after
-    them (``len(interface.variables())``). Outputs have ``initial="exact"`` and no direct
-    dependency (``dependencies=""``), so there are no InitialUnknowns.
+    them (``len(interface.variables())``), and the same structure as
+    :func:`complete_model_description` gives the FMI 2.0 FMUs: outputs ``initial="calculated"``,
+    with no direct dependency (``Output dependencies=""``) and an ``InitialUnknown`` each, and
+    the ``DefaultExperiment``.
     """
     from datetime import datetime, timezone
 
@@ -164,6 +198,7 @@ def fmi3_model_description(interface, guid: str, generation_tool: str) -> bytes:
     categories = ET.SubElement(root, "LogCategories")
     for name, description in FMI3_LOG_CATEGORIES:
         ET.SubElement(categories, "Category", name=name, description=description)
+    root.append(_default_experiment(interface))
 
     model_variables = ET.SubElement(root, "ModelVariables")
     ET.SubElement(model_variables, "Float64", {
@@ -175,14 +210,21 @@ def fmi3_model_description(interface, guid: str, generation_tool: str) -> bytes:
                       "causality": variable.causality, "variability": variable.variability}
         if variable.type == "Real" and variable.unit:
             attributes["unit"] = variable.unit
-        attributes["start"] = _start_text(variable)
         if variable.causality == "output":
-            attributes["initial"] = "exact"
-            outputs.append(reference)
+            attributes["initial"] = "calculated"
+            outputs.append((reference, variable.name))
+        else:
+            attributes["start"] = _start_text(variable)
         ET.SubElement(model_variables, FMI3_TYPES[variable.type], attributes)
+    reference_of = {v.name: reference for reference, v in enumerate(variables)}
+    parameters = [reference for reference, v in enumerate(variables) if v.causality == "parameter"]
     structure = ET.SubElement(root, "ModelStructure")
-    for reference in outputs:
+    for reference, _ in outputs:
         ET.SubElement(structure, "Output", valueReference=str(reference), dependencies="")
+    for reference, name in outputs:
+        knowns = sorted([reference_of[n] for n in interface.initial_inputs(name)] + parameters)
+        ET.SubElement(structure, "InitialUnknown", valueReference=str(reference),
+                      dependencies=" ".join(map(str, knowns)))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 

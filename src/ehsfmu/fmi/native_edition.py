@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -44,7 +45,8 @@ from .toolchains import HOST, TOOLCHAINS, Toolchain
 __all__ = ["NATIVE_DIR", "MODEL_MODULES", "CFLAGS", "NativeBuildError", "find_compiler", "generate_sources",
            "compile_shared", "model_sources", "harness_sources", "parameter_structs", "build_model_library",
            "ctypes_structure", "to_ctypes", "guid_of", "model_table", "build_native_fmu", "build_native_edition",
-           "compile_line", "fmi_headers", "PLATFORM", "build_native_editions"]
+           "compile_line", "fmi_headers", "PLATFORM", "build_native_editions", "fmu_sources", "fmu_model_sources",
+           "fmu_headers"]
 
 #: The C sources of the native edition.
 NATIVE_DIR = Path(__file__).resolve().parent / "native"
@@ -227,9 +229,52 @@ def fmi_headers(fmi_version: int) -> list[Path]:
 PLATFORM = {2: HOST.fmi2_folder, 3: HOST.fmi3_folder}
 
 
+_INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
+
+
+def _included(names, folders) -> list[Path]:
+    """Every project file reached from the file names ``names`` by ``#include "..."``, transitively.
+
+    A header of ``native/models/`` with a C file of the same name brings that C file (it is the
+    header's implementation); names not found in ``folders`` (generated, FMI and system
+    headers) are not followed.
+    """
+    reached: list[Path] = []
+    pending = list(names)
+    while pending:
+        name = pending.pop(0)
+        path = next((Path(folder) / name for folder in folders if (Path(folder) / name).is_file()), None)
+        if path is None or path in reached:
+            continue
+        reached.append(path)
+        pending += _INCLUDE.findall(path.read_text())
+        implementation = path.with_suffix(".c")
+        if path.suffix == ".h" and path.parent == NATIVE_DIR / "models" and implementation.is_file():
+            pending.append(implementation.name)
+    return reached
+
+
+def _closure(name: str, fmi_version: int) -> list[Path]:
+    """The project files one FMU is built from: its harness, its variable table's includes, and theirs."""
+    # the generated table includes harness.h and its model's header (see model_table)
+    entry = [p.name for p in harness_sources(fmi_version)] + ["harness.h", f"{MODEL_MODULES[name]}.h"]
+    return _included(entry, [NATIVE_DIR / "harness", NATIVE_DIR / "models"])
+
+
+def fmu_model_sources(name: str) -> list[Path]:
+    """The model files one FMU's binary links: its model's file and those its headers need, sorted."""
+    return sorted(p for p in _closure(name, 2) if p.suffix == ".c" and p.parent == NATIVE_DIR / "models")
+
+
 def fmu_sources(name: str, fmi_version: int, generated: Path) -> list[Path]:
-    """Every C file of one FMU: the model files, the harness of its FMI version, its variable table."""
-    return [*model_sources(), *harness_sources(fmi_version), Path(generated) / f"{name}_model.c"]
+    """Every C file of one FMU: its model files, the harness of its FMI version, its variable table."""
+    return [*fmu_model_sources(name), *harness_sources(fmi_version), Path(generated) / f"{name}_model.c"]
+
+
+def fmu_headers(name: str, fmi_version: int, generated: Path) -> list[Path]:
+    """The headers one FMU's C files include: the project's, the generated ones, the FMI standard's."""
+    project = [p for p in _closure(name, fmi_version) if p.suffix == ".h"]
+    return [*project, Path(generated) / "parameters.h", Path(generated) / "signals.h", *fmi_headers(fmi_version)]
 
 
 def compile_line(name: str, fmi_version: int, platform: str = "x86_64-linux") -> str:
@@ -265,10 +310,8 @@ def _sources_readme(name: str, fmi_version: int, platforms) -> str:
 
 
 def _write_sources(archive, name: str, fmi_version: int, generated: Path, platforms) -> None:
-    headers = [*sorted((NATIVE_DIR / "models").glob("*.h")), NATIVE_DIR / "harness" / "harness.h",
-               NATIVE_DIR / "harness" / "instance.h", Path(generated) / "parameters.h",
-               Path(generated) / "signals.h", *fmi_headers(fmi_version)]
-    for path in [*fmu_sources(name, fmi_version, generated), *headers]:
+    """``sources/``: the C files and headers the FMU's binary is built from (no other model's), the README."""
+    for path in [*fmu_sources(name, fmi_version, generated), *fmu_headers(name, fmi_version, generated)]:
         archive.write(path, f"sources/{path.name}")
     archive.writestr("sources/README.txt", _sources_readme(name, fmi_version, platforms))
 

@@ -8,6 +8,27 @@ the fields of the interface's parameter dataclass (:mod:`ehsfmu.models.parameter
 
 The variables of an FMU come in this order, which fixes their value references:
 inputs, outputs, then the parameters in dataclass field order (nested sets flattened).
+
+Every output is computed at the end of initialization (from the parameters and the
+inputs set in initialization mode) and at the end of every step; none is a direct
+function of the inputs between steps (a co-simulation step samples the inputs). Which
+inputs each output's value after initialization depends on follows from how each model
+initializes, and is declared with the table (``initial_dependencies``):
+
+- the plants (eqs. (1)-(4); the HF variant) start from a state given by their parameters
+  and compute their outputs from it: no output depends on an input at initialization;
+- HOSMC (observer (8), law (22)) evaluates the law on the observer's initial estimate,
+  a parameter, and on the reference: ``Vin`` depends on ``F_ref`` .. ``d3F_ref``, the
+  surface ``s`` of eq. (13) on ``F_ref`` .. ``d2F_ref``; ``F_meas`` enters only the
+  observer's integration in each step;
+- the PIOBC law likewise: ``Vin`` on ``F_ref`` .. ``d3F_ref``;
+- the PI samples ``e = F_ref - F_meas`` and ``Vin = Kp e + integral``: both on ``F_meas``
+  and ``F_ref``; the integrator starts at 0;
+- the reference and the disturbance source have no inputs.
+
+A perturbation test checks each declaration on the FMUs (perturb each input in
+initialization mode, watch each output). ``default_experiment`` is the stop time and
+communication step of the scenarios the FMUs are made for (the packages' 10 s at 1e-4 s).
 """
 from __future__ import annotations
 
@@ -35,6 +56,8 @@ PLANT_INPUTS = (("Vin", "V", "valve voltage"),
 _PLANT_OUTPUTS = (("F", "N", "measured load force"), ("dF", "N/s", "force rate"),
                   ("Fh", "N", "hydraulic force P1*A1 - P2*A2"), ("L", "m", "rod displacement"),
                   ("v", "m/s", "rod velocity"))
+#: The reference inputs of a controller, in interface order.
+_REFERENCE = ("F_ref", "dF_ref", "d2F_ref", "d3F_ref")
 _ESTIMATES = (("xhat1", "N", "estimate of F"), ("xhat2", "N/s", "estimate of dF/dt"),
               ("xhat3", "N", "estimate of P1*A1 - P2*A2"))
 
@@ -93,6 +116,21 @@ class Interface:
     parameters: type
     inputs: tuple = ()
     outputs: tuple = ()
+    #: ``(output, (input, ...))`` for each output whose value after initialization depends on inputs.
+    initial_dependencies: tuple = ()
+    #: ``(stop time, communication step)`` of the scenario the FMU is made for, in s.
+    default_experiment: tuple = (10.0, 1e-4)
+
+    def __post_init__(self):
+        inputs, outputs = {n for n, _, _ in self.inputs}, {n for n, _, _ in self.outputs}
+        for output, depends_on in self.initial_dependencies:
+            if output not in outputs or not set(depends_on) <= inputs:
+                raise ValueError(f"{self.name}: initial dependency {output} <- {depends_on} names a variable "
+                                 "that is not an output / an input of the FMU")
+
+    def initial_inputs(self, output: str) -> tuple:
+        """The inputs whose values in initialization mode ``output``'s value after initialization depends on."""
+        return dict(self.initial_dependencies).get(output, ())
 
     @property
     def signals(self) -> tuple:
@@ -115,13 +153,16 @@ INTERFACES = {interface.name: interface for interface in (
               _PLANT_OUTPUTS + (("P1", "Pa", "head-side pressure (absolute)"),
                                 ("P2", "Pa", "rod-side pressure (absolute)"), ("xv", "1", "spool position, -1 .. 1"))),
     Interface("HOSMCController", "High-gain observer (8) and sliding-mode force law (22)", ControllerParameters,
-              CONTROLLER_INPUTS, (CONTROLLER_OUTPUT, *_ESTIMATES, ("s", "N/s2", "estimated sliding surface, eq. (13)"))),
+              CONTROLLER_INPUTS, (CONTROLLER_OUTPUT, *_ESTIMATES, ("s", "N/s2", "estimated sliding surface, eq. (13)")),
+              initial_dependencies=(("Vin", _REFERENCE), ("s", _REFERENCE[:3]))),
     Interface("PIOBCController", "PI observer and backstepping force law (reconstruction of the paper's "
               "baseline [26])", PIOBCParameters, CONTROLLER_INPUTS,
-              (CONTROLLER_OUTPUT, *_ESTIMATES, ("sigma", "N.s", "integral of the output error y - xhat1"))),
+              (CONTROLLER_OUTPUT, *_ESTIMATES, ("sigma", "N.s", "integral of the output error y - xhat1")),
+              initial_dependencies=(("Vin", _REFERENCE),)),
     Interface("PIController", "Industrial PI force loop with output limit and anti-windup", PIParameters,
               CONTROLLER_INPUTS, (CONTROLLER_OUTPUT, ("e", "N", "sampled force error F_ref - F_meas"),
-                                  ("integral", "V", "state of the integrator"))),
+                                  ("integral", "V", "state of the integrator")),
+              initial_dependencies=(("Vin", ("F_meas", "F_ref")), ("e", ("F_meas", "F_ref")))),
     Interface("ForceReference", "Desired force: sine or prefiltered step, with three analytic derivatives",
               ReferenceParameters, (), (("F_ref", "N", "desired force"), ("dF_ref", "N/s", "its first derivative"),
                                         ("d2F_ref", "N/s2", "its second derivative"),
