@@ -298,11 +298,16 @@ def test_variables_are_the_fmi2_fmus(build, name):
                 for reference, v in enumerate(interface.variables())]
     assert [row(v)[:7] for v in variables3] == expected
     for v3, v in zip(variables3, interface.variables()):
+        if v.causality == "output":  # calculated at initialization: no start value
+            assert v3.start is None and v3.initial == "calculated", v.name
+            continue
         start = {"true": True, "false": False}.get(v3.start, v3.start)
         assert type(v.start)(float(start) if v.type == "Real" else start) == v.start, v.name
     assert [u.variable.valueReference for u in fmi3.outputs] == \
         [v.valueReference for v in variables3 if v.causality == "output"]
-    assert all(u.dependencies == [] for u in fmi3.outputs) and fmi3.initialUnknowns == []
+    assert all(u.dependencies == [] for u in fmi3.outputs)
+    assert [(u.variable.name, [d.name for d in u.dependencies]) for u in fmi3.initialUnknowns] == \
+        [(u.variable.name, [d.name for d in u.dependencies]) for u in fmi2.initialUnknowns]
     assert {u.name for u in fmi3.unitDefinitions} == {u.name for u in fmi2.unitDefinitions} | {"s"}
 
 
