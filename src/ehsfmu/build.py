@@ -63,8 +63,9 @@ def _build_native(fmu_dir: Path, built: list[Path]) -> list[str]:
     folders = {2: fmu_dir / EDITIONS["native"], 3: fmu_dir / EDITIONS["fmi3"]}
     try:
         built += build_native_editions(folders)
-    except NativeBuildError as error:
-        warnings.warn(f"the native editions did not build: {error}", stacklevel=3)
+    except NativeBuildError as error:  # both editions share the host's objects: both fail
+        for version in folders:
+            warnings.warn(f"the native FMI {version}.0 edition did not build: {error}", stacklevel=3)
         return []
     editions = ["native", "fmi3"]
     return editions
