@@ -18,8 +18,9 @@ logged during the call:
   a parameter set after initialization, a non-finite input, a bad communication step,
   a failure of the model's code;
 * fmi2Discard: a doStep whose model step failed numerically (for example the chamber
-  volume singularity); the state stays at the step's start, so the importer may retry
-  (a shorter step, other inputs) or restore a saved FMU state.
+  volume singularity) or left an output that is not finite; the state stays at the
+  step's start, so the importer may retry (a shorter step, other inputs) or restore a
+  saved FMU state. An output that is not finite at initialization is an fmi2Error.
 
 Without the layer (pythonfmu's binary alone) the same messages are logged, and a
 refused doStep returns fmi2Discard.
@@ -198,6 +199,21 @@ class FmuVariables:
     def end_step(self, current_time: float, step_size: float) -> None:
         self.time = current_time + step_size
 
+    def outputs(self) -> dict[str, float]:
+        """The current values of the slave's outputs, by name."""
+        return {name: getattr(self.slave, name) for name in self.signals if name not in self.inputs}
+
+    def non_finite_output(self, time: float) -> str | None:
+        """Why the outputs cannot be returned with OK (one that is not finite at ``time``), or None."""
+        for name, value in self.outputs().items():
+            if not math.isfinite(value):
+                return f"output {name} = {value!r} is not finite at t = {time!r} s (a numerical overflow)"
+        return None
+
+    def restore_outputs(self, values: dict[str, float]) -> None:
+        for name, value in values.items():
+            setattr(self.slave, name, value)
+
     def guarded_step(self, current_time: float, step_size: float, advance, undo=None) -> bool:
         """One doStep: the checks of :meth:`begin_step`, ``advance()``, the FMU's new time.
 
@@ -207,15 +223,35 @@ class FmuVariables:
         """
         if not self.begin_step(current_time, step_size):
             return False
+        outputs = self.outputs()
         try:
             advance()
         except Exception as error:  # no exception may reach pythonfmu (module docstring)
             if undo is not None:
                 undo()
+            self.restore_outputs(outputs)
             self.fail(error, Fmi2Status.discard if isinstance(error, ArithmeticError) else Fmi2Status.error)
+            return False
+        overflow = self.non_finite_output(current_time + step_size)
+        if overflow is not None:  # never returned with OK: a numerical failure of the step
+            if undo is not None:
+                undo()
+            self.restore_outputs(outputs)
+            self.failure = overflow
+            self.slave.log(overflow, Fmi2Status.discard)
             return False
         self.end_step(current_time, step_size)
         return True
+
+    def initialized_outputs_finite(self, outputs: dict[str, float]) -> bool:
+        """After initialization: False (outputs put back, the failure logged as an error) if one is not finite."""
+        overflow = self.non_finite_output(self.time)
+        if overflow is None:
+            return True
+        self.restore_outputs(outputs)
+        self.failure = overflow
+        self.slave.log(overflow, Fmi2Status.error)
+        return False
 
     def _refuse(self, message: str) -> bool:
         self.slave.log(message, Fmi2Status.error)
@@ -267,12 +303,16 @@ class TimeSignal:
         self.variables.time = start_time
 
     def initialize(self) -> None:
+        outputs = self.variables.outputs()
         try:
             self.params = self.variables.build(self.parameters)
             self._publish(self.variables.time)
         except Exception as error:  # no exception may reach pythonfmu (module docstring)
             self.params = None
             self.variables.fail(error)
+            return
+        if not self.variables.initialized_outputs_finite(outputs):
+            self.params = None
 
     def step(self, current_time: float, step_size: float) -> bool:
         if self.params is None:
@@ -305,12 +345,16 @@ class _ModelLife:
         self.variables.time = start_time
 
     def initialize(self) -> None:
+        outputs = self.variables.outputs()
         try:
             self.model = self.model_class(self.variables.build(self.parameters))
             self._publish()
         except Exception as error:  # no exception may reach pythonfmu (module docstring)
             self.model = None
             self.variables.fail(error)
+            return
+        if not self.variables.initialized_outputs_finite(outputs):
+            self.model = None
 
     def step(self, current_time: float, step_size: float) -> bool:
         if self.model is None:

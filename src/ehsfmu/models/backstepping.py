@@ -54,9 +54,8 @@ equal control effort. ``control_time_unit`` changes it.
 """
 from __future__ import annotations
 
-import math
 
-from .integrators import rk4_advance
+from .integrators import rk4_advance, substeps
 from .observers import pio_gains, pio_rhs
 from .parameters import PIOBCParameters
 from .plant import coupling_gains
@@ -158,6 +157,6 @@ class PIOBC:
         return tuple(state[:3])
 
     def advance(self, step: float) -> None:
-        n = max(1, math.ceil(step / self.params.max_step - 1e-9))
+        n = substeps(step, self.params.max_step)
         self.estimate = rk4_advance(pio_rhs, self.estimate, step, n,
                                     (self.measurement, self.u_applied, self.params.nominal, self.gains))

@@ -167,7 +167,7 @@ from __future__ import annotations
 
 import math
 
-from .integrators import rk4_advance, rk4_timed
+from .integrators import rk4_advance, rk4_timed, substeps
 from .observers import (chain_observer_gains, extended_observer_gains, extended_observer_rhs,
                         extended_uncertain_observer_rhs, high_gain_observer_gains, high_gain_observer_rhs,
                         oil_column_stiffness, uncertain_observer_rhs)
@@ -429,7 +429,7 @@ class HOSMC:
         step = self.last_step
         if self.pending:
             slope = (measured_force - self.measurement) / step
-            n = max(1, math.ceil(step / p.max_step - 1e-9))
+            n = substeps(step, p.max_step)
             observer = rk4_timed(_interpolated, observer, step, n,
                                  (self.measurement, slope, self.u_applied, nominal, self.gains, self.observer_rhs))
             increment = 0.5 * step * (self.error + error)
@@ -470,7 +470,7 @@ class HOSMC:
         """:meth:`advance` of the disturbance-rejecting variants: the reference model, and the observer and
         the integral unless the measurement is interpolated (then :meth:`sample` integrates them)."""
         p = self.params
-        n = max(1, math.ceil(step / p.max_step - 1e-9))
+        n = substeps(step, p.max_step)
         model = rk4_timed(reference_model_rhs, self.model, step, n, (self.reference, p.a))
         if p.interpolate_measurement:
             self.model = model
@@ -541,7 +541,7 @@ class HOSMC:
         """Integrate the observer over ``step`` with the held input and measurement sample."""
         if self.params.disturbance_rejection:
             return self._advance_robust(step)
-        n = max(1, math.ceil(step / self.params.max_step - 1e-9))
+        n = substeps(step, self.params.max_step)
         self.estimate = rk4_advance(self.observer_rhs, self.estimate, step, n,
                                     (self.measurement, self.u_applied, self.params.nominal, self.gains))
         self.last_step = step

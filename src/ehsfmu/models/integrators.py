@@ -11,10 +11,38 @@ step split into ``n`` equal sub-steps :math:`\delta = h/n`:
 The models here are autonomous over one communication step (inputs held), so the
 time argument is passed as 0. Plain tuples keep the per-step cost low: numpy on
 three- or four-element vectors is slower than Python floats.
+
+A communication step :math:`h` is split into :math:`n = \max(1, \lceil h/h_{max} - 10^{-9}\rceil)`
+sub-steps of at most ``max_step`` :math:`h_{max}` (:func:`substeps`), and :math:`n` is bounded by
+:data:`MAX_SUBSTEPS`: a step that would need more is refused (``ValueError``) rather than run
+for minutes.
 """
 from __future__ import annotations
 
-__all__ = ["rk4_advance", "rk4_timed"]
+import math
+
+__all__ = ["MAX_SUBSTEPS", "rk4_advance", "rk4_timed", "substeps"]
+
+#: Most RK4 sub-steps of one communication step: the whole 10 s scenario in one step at the
+#: default max_step of 1e-4 s; the C models keep the same bound.
+MAX_SUBSTEPS = 100_000
+
+
+def substeps(step: float, max_step: float) -> int:
+    """Number of RK4 sub-steps of at most ``max_step`` for a communication step ``step``.
+
+    Raises
+    ------
+    ValueError
+        If the step needs more than :data:`MAX_SUBSTEPS` sub-steps, with the step, ``max_step``
+        and the longest step allowed.
+    """
+    ratio = step / max_step - 1e-9
+    if not ratio <= MAX_SUBSTEPS:
+        raise ValueError(f"communication step size = {step!r} is invalid with max_step = {max_step!r}: allowed "
+                         f"range <= {MAX_SUBSTEPS} * max_step = {MAX_SUBSTEPS * max_step!r} s "
+                         f"(at most {MAX_SUBSTEPS} RK4 sub-steps per step)")
+    return max(1, math.ceil(ratio))
 
 
 def rk4_advance(rhs, state: tuple, step: float, n: int, args: tuple) -> tuple:

@@ -208,8 +208,14 @@ class PlantHFParameters:
     def __post_init__(self):
         validate(self)
         a = self.actuator
-        if not self.Ps > self.Pt:
-            raise ValueError(f"Ps = {self.Ps!r} is invalid: allowed range > Pt = {self.Pt!r} Pa")
+        # the rest pressures (ehsfmu.models.plant_hf.rest_pressures) strictly between Pt and Ps: the valve's
+        # edge coefficients divide by the orifice flows of those drops, reversed or zero otherwise
+        total = self.Ps + self.Pt
+        head, rod = total * a.A2 / (a.A1 + a.A2), total * a.A1 / (a.A1 + a.A2)
+        if not (self.Pt < head < self.Ps and self.Pt < rod < self.Ps):
+            ratio = max(a.gamma, 1.0 / a.gamma)
+            raise ValueError(f"Ps = {self.Ps!r}, Pt = {self.Pt!r} are invalid: allowed Ps > {ratio:.6g} * Pt "
+                             f"(gamma = A1/A2 = {a.gamma:.6g}: both rest pressures between Pt and Ps)")
         low, high = -a.V01 / a.A1, a.V02 / a.A2
         if not low < self.L_min < self.L_max < high:
             raise ValueError(f"L_min = {self.L_min!r}, L_max = {self.L_max!r} are invalid: allowed "

@@ -37,9 +37,8 @@ Both forms are singular where a chamber volume vanishes, at
 """
 from __future__ import annotations
 
-import math
 
-from .integrators import rk4_advance
+from .integrators import rk4_advance, substeps
 from .parameters import ActuatorParameters, PlantParameters
 
 __all__ = [
@@ -59,14 +58,19 @@ class ChamberVolumeError(ArithmeticError):
     """The state reached a chamber-volume singularity (piston at a cylinder end)."""
 
 
+def _chamber_volume_error(x1: float, V1: float, V2: float, p: ActuatorParameters) -> ChamberVolumeError:
+    low, high = p.force_limits
+    return ChamberVolumeError(
+        f"chamber volume vanished at force F = {x1!r} N: the model is valid only for "
+        f"{low:.6g} < F < {high:.6g} N (V1 = {V1:.3g} m3, V2 = {V2:.3g} m3)")
+
+
 def _chamber_denominators(x1: float, p: ActuatorParameters) -> tuple[float, float]:
+    """:math:`k_sV_1` and :math:`k_sV_2` at force ``x1``, the denominators of eq. (4), both checked."""
     head = p.ks * p.V01 + p.A1 * x1
     rod = p.ks * p.V02 - p.A2 * x1
     if not (head > 0.0 and rod > 0.0):
-        low, high = p.force_limits
-        raise ChamberVolumeError(
-            f"chamber volume vanished at force F = {x1!r} N: the model is valid only for "
-            f"{low:.6g} < F < {high:.6g} N (V1 = {head / p.ks:.3g} m3, V2 = {rod / p.ks:.3g} m3)")
+        raise _chamber_volume_error(x1, head / p.ks, rod / p.ks, p)
     return head, rod
 
 
@@ -110,8 +114,8 @@ def pressure_rhs(t: float, state, v_in: float, p: ActuatorParameters,
     L, v, P1, P2 = state
     V1 = p.V01 + p.A1 * L
     V2 = p.V02 - p.A2 * L
-    if not (V1 > 0.0 and V2 > 0.0):
-        _chamber_denominators(p.ks * L, p)
+    if not (V1 > 0.0 and V2 > 0.0):  # the volumes themselves: what eq. (2) divides by
+        raise _chamber_volume_error(p.ks * L, V1, V2, p)
     if v < 0.0:
         Q1, Q2 = p.gamma * p.K * v_in, p.K * v_in
     else:
@@ -155,7 +159,7 @@ class Plant:
 
     def advance(self, step: float, v_in: float, d1: float = 0.0, d2: float = 0.0) -> None:
         """Integrate over ``step`` seconds with inputs held constant (zero-order hold)."""
-        n = max(1, math.ceil(step / self.params.max_step - 1e-9))
+        n = substeps(step, self.params.max_step)
         self.state = rk4_advance(pressure_rhs, self.state, step, n,
                                  (self.valve_voltage(v_in), self.params.actuator, d1, d2))
 

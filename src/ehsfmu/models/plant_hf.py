@@ -67,7 +67,7 @@ from __future__ import annotations
 
 import math
 
-from .integrators import rk4_advance
+from .integrators import rk4_advance, substeps
 from .parameters import PlantHFParameters
 from .plant import ChamberVolumeError
 
@@ -165,7 +165,7 @@ class PlantHF:
 
     def advance(self, step: float, v_in: float, d1: float = 0.0, d2: float = 0.0) -> None:
         """Integrate over ``step`` seconds with the inputs held (zero-order hold)."""
-        n = max(1, math.ceil(step / self.params.max_step - 1e-9))
+        n = substeps(step, self.params.max_step)
         state = rk4_advance(hf_rhs, self.state, step, n, (v_in, self.params, self.edges, d1, d2))
         if not self.params.valve_dynamics:
             state = (*state[:4], _valve_command(v_in, self.params), 0.0)

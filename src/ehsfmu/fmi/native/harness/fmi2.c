@@ -66,6 +66,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     const fmi2CallbackLogger logger = functions != NULL ? functions->logger : NULL;
     void *environment = functions != NULL ? functions->componentEnvironment : NULL;
     const char *name = instanceName != NULL ? instanceName : "";
+    /* FMI 2.0 (fmi2Instantiate): instanceName is a non-empty string that names the instance in
+     * messages; a NULL or blank name is refused, as the standard leaves its meaning undefined */
+    if (!instance_name_valid(instanceName)) {
+        if (logger != NULL)
+            logger(environment, name, fmi2Error, "logStatusError",
+                   "fmi2Instantiate: instanceName = %s is invalid: allowed a non-empty, non-blank string",
+                   instanceName == NULL ? "NULL" : "\"\" (blank)");
+        return NULL;
+    }
     if (fmuType != fmi2CoSimulation || fmuGUID == NULL || strcmp(fmuGUID, ehsfmu_model.guid) != 0) {
         if (logger != NULL)
             logger(environment, name, fmi2Error, "logStatusError",
@@ -115,11 +124,9 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 {
     (void)toleranceDefined;
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
     Instance *instance = core_of(c);
     if (!allowed(instance, "fmi2SetupExperiment", IN_INSTANTIATED)) return fmi2Error;
-    return (fmi2Status)instance_setup(instance, startTime);
+    return (fmi2Status)instance_setup(instance, startTime, stopTimeDefined, stopTime);
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
@@ -139,7 +146,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 fmi2Status fmi2Terminate(fmi2Component c)
 {
     Instance *instance = core_of(c);
-    if (!allowed(instance, "fmi2Terminate", ANY_PHASE)) return fmi2Error;
+    /* FMI 2.0: from stepComplete or stepFailed (after initialization), once */
+    if (!allowed(instance, "fmi2Terminate", IN_STEPPING)) return fmi2Error;
     return (fmi2Status)instance_terminate(instance);
 }
 
@@ -227,9 +235,9 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    if (core_of(c) == NULL || FMUstate == NULL) return fmi2Error;
-    instance_free_state(FMUstate);
-    return fmi2OK;
+    Instance *instance = core_of(c);
+    if (instance == NULL || FMUstate == NULL) return fmi2Error;
+    return (fmi2Status)instance_free_state(instance, FMUstate, "fmi2FreeFMUstate");
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
@@ -343,7 +351,8 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
     Instance *instance = core_of(c);
     if (instance == NULL || value == NULL) return fmi2Error;
     if (s != fmi2Terminated) return unsupported(c, "fmi2GetBooleanStatus of this kind");
-    *value = fmi2False; /* the FMUs never ask to end the simulation */
+    /* after a discarded step: the step cannot be taken from this state, the FMU asks to end */
+    *value = instance->terminate_requested ? fmi2True : fmi2False;
     return fmi2OK;
 }
 

@@ -15,8 +15,9 @@
  * - fmi3Boolean is bool: Boolean values pass through a small fixed buffer as ints;
  * - the logger takes no instance name and no format arguments: the core's messages
  *   (escaped for printf-style FMI 2.0 loggers) are unescaped before they are passed on;
- * - fmi3DoStep reports eventHandlingNeeded, terminateSimulation and earlyReturn (always
- *   false) and lastSuccessfulTime (the step's start after a discarded step);
+ * - fmi3DoStep reports eventHandlingNeeded and earlyReturn (always false), terminateSimulation
+ *   (true after a discarded step: the FMU cannot take that step from its state) and
+ *   lastSuccessfulTime (the step's start after a discarded step);
  * - every other function of the standard exists (importers such as fmpy resolve them
  *   all) and returns fmi3Error with a "not supported" message.
  */
@@ -130,14 +131,20 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback intermediateUpdate)
 {
-    (void)instanceName;
     (void)resourcePath;
     (void)visible;
     (void)earlyReturnAllowed; /* doStep never returns early, so it may be allowed or not */
     (void)requiredIntermediateVariables;
     (void)nRequiredIntermediateVariables;
     (void)intermediateUpdate; /* providesIntermediateUpdate = false: never called */
-    const char *name = instanceName != NULL ? instanceName : "";
+    /* FMI 3.0: instanceName must be a non-empty string (at least one character that is not white space) */
+    if (!instance_name_valid(instanceName)) {
+        host_log(logMessage, instanceEnvironment,
+                 "fmi3InstantiateCoSimulation: instanceName = %s is invalid: allowed a non-empty, non-blank string",
+                 instanceName == NULL ? "NULL" : "\"\" (blank)");
+        return NULL;
+    }
+    const char *name = instanceName;
     if (instantiationToken == NULL || strcmp(instantiationToken, ehsfmu_model.guid) != 0) {
         host_log(logMessage, instanceEnvironment,
                  "fmi3InstantiateCoSimulation: the instantiation token is not this FMU's (%s)", ehsfmu_model.guid);
@@ -223,11 +230,9 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 {
     (void)toleranceDefined;
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
     Instance *instance = core_of(c);
     if (!allowed(instance, "fmi3EnterInitializationMode", IN_INSTANTIATED)) return fmi3Error;
-    const Status status = instance_setup(instance, startTime);
+    const Status status = instance_setup(instance, startTime, stopTimeDefined, stopTime);
     if (status > STATUS_WARNING) return (fmi3Status)status;
     return (fmi3Status)worse(status, instance_enter_initialization(instance));
 }
@@ -250,7 +255,8 @@ fmi3Status fmi3EnterStepMode(fmi3Instance c)
 fmi3Status fmi3Terminate(fmi3Instance c)
 {
     Instance *instance = core_of(c);
-    if (!allowed(instance, "fmi3Terminate", ANY_PHASE)) return fmi3Error;
+    /* from step mode (after initialization), once */
+    if (!allowed(instance, "fmi3Terminate", IN_STEPPING)) return fmi3Error;
     return (fmi3Status)instance_terminate(instance);
 }
 
@@ -453,8 +459,9 @@ fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState)
 
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState)
 {
-    if (core_of(c) == NULL || FMUState == NULL) return fmi3Error;
-    instance_free_state(FMUState);
+    Instance *instance = core_of(c);
+    if (instance == NULL || FMUState == NULL) return fmi3Error;
+    return (fmi3Status)instance_free_state(instance, FMUState, "fmi3FreeFMUState");
     return fmi3OK;
 }
 
@@ -490,12 +497,14 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
 {
     (void)noSetFMUStatePriorToCurrentPoint;
     if (eventHandlingNeeded != NULL) *eventHandlingNeeded = false;
-    if (terminateSimulation != NULL) *terminateSimulation = false; /* the FMUs never ask to end the simulation */
+    if (terminateSimulation != NULL) *terminateSimulation = false;
     if (earlyReturn != NULL) *earlyReturn = false;
     Instance *instance = core_of(c);
     if (instance == NULL) return fmi3Error;
     const Status status = instance_do_step(instance, currentCommunicationPoint, communicationStepSize);
     if (lastSuccessfulTime != NULL) *lastSuccessfulTime = instance->progress.last_successful_time;
+    /* after a discarded step: the step cannot be taken from this state, the FMU asks to end */
+    if (terminateSimulation != NULL) *terminateSimulation = instance->terminate_requested ? true : false;
     return (fmi3Status)status;
 }
 

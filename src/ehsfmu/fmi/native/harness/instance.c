@@ -54,7 +54,20 @@ void instance_reset(Instance *instance)
     instance->progress.initialization_failed = 0;
     instance->progress.time = 0.0;
     instance->progress.last_successful_time = 0.0;
+    instance->progress.stop_defined = 0;
+    instance->progress.stop_time = 0.0;
     snprintf(instance->progress.failure, FAILURE_SIZE, "not initialized");
+    instance->discarded = 0;
+    instance->terminate_requested = 0;
+}
+
+int instance_name_valid(const char *name)
+{
+    if (name == NULL) return 0;
+    for (; *name != '\0'; name++)
+        if (*name != ' ' && *name != '\t' && *name != '\n' && *name != '\r' && *name != '\v' && *name != '\f')
+            return 1;
+    return 0;
 }
 
 Instance *instance_new(const ModelDescriptor *model, const char *name, LogFunction log, void *environment,
@@ -66,14 +79,15 @@ Instance *instance_new(const ModelDescriptor *model, const char *name, LogFuncti
     instance->log = log;
     instance->log_environment = environment;
     instance->debug_logging = logging_on;
-    instance->name = malloc(strlen(name ? name : "") + 1);
+    instance->name = malloc(strlen(name) + 1);
     instance->data = calloc(1, model->instance_size);
     instance->backup = calloc(1, model->instance_size);
-    if (instance->name == NULL || instance->data == NULL || instance->backup == NULL) {
+    instance->scratch = calloc(1, model->instance_size);
+    if (instance->name == NULL || instance->data == NULL || instance->backup == NULL || instance->scratch == NULL) {
         instance_free(instance);
         return NULL;
     }
-    strcpy(instance->name, name ? name : "");
+    strcpy(instance->name, name);
     instance_reset(instance);
     return instance;
 }
@@ -81,22 +95,36 @@ Instance *instance_new(const ModelDescriptor *model, const char *name, LogFuncti
 void instance_free(Instance *instance)
 {
     if (instance == NULL) return;
+    /* FMI: fmi2FreeInstance frees all memory the FMU allocated, states the importer kept included */
+    while (instance->states != NULL) {
+        StateNode *next = instance->states->next;
+        free(instance->states);
+        instance->states = next;
+    }
     free(instance->name);
     free(instance->data);
     free(instance->backup);
+    free(instance->scratch);
     free(instance);
 }
 
-Status instance_setup(Instance *instance, double start_time)
+Status instance_setup(Instance *instance, double start_time, int stop_defined, double stop_time)
 {
+    char a[32], b[32];
     if (!isfinite(start_time)) {
-        char text[32];
         instance_log(instance, STATUS_ERROR, "start time = %s is invalid: allowed range finite",
-                     repr_double(start_time, text));
+                     repr_double(start_time, a));
+        return STATUS_ERROR;
+    }
+    if (stop_defined && !(isfinite(stop_time) && stop_time >= start_time)) {
+        instance_log(instance, STATUS_ERROR, "stop time = %s is invalid: allowed range >= start time = %s, finite",
+                     repr_double(stop_time, a), repr_double(start_time, b));
         return STATUS_ERROR;
     }
     instance->progress.time = start_time;
     instance->progress.last_successful_time = start_time;
+    instance->progress.stop_defined = stop_defined != 0;
+    instance->progress.stop_time = stop_defined ? stop_time : 0.0;
     return STATUS_OK;
 }
 
@@ -133,6 +161,24 @@ static int in_range(const Instance *instance, const Variable *variable, char *me
     return 0;
 }
 
+/* 1 if every Real output of the instance struct `data` is finite; else 0 and the message. */
+static int outputs_finite(const Instance *instance, const unsigned char *data, double time, char *message,
+                          size_t size)
+{
+    for (size_t i = 0; i < instance->model->n_variables; i++) {
+        const Variable *variable = &instance->model->variables[i];
+        if (variable->causality != CAUSALITY_OUTPUT || variable->type != TYPE_REAL) continue;
+        const double value = *(const double *)(data + variable->offset);
+        if (!isfinite(value)) {
+            char a[32], b[32];
+            snprintf(message, size, "output %s = %s is not finite at t = %s s (a numerical overflow)",
+                     variable->name, repr_double(value, a), repr_double(time, b));
+            return 0;
+        }
+    }
+    return 1;
+}
+
 static Status fail_initialization(Instance *instance)
 {
     instance->progress.initialization_failed = 1;
@@ -155,7 +201,9 @@ Status instance_exit_initialization(Instance *instance)
     memcpy(instance->backup, instance->data, model->instance_size);
     instance->message[0] = '\0';
     if (model->initialize(instance->data, instance->progress.time, instance->message, sizeof instance->message) !=
-        MODEL_OK) {
+            MODEL_OK ||
+        !outputs_finite(instance, instance->data, instance->progress.time, instance->message,
+                        sizeof instance->message)) {
         memcpy(instance->data, instance->backup, model->instance_size);
         return fail_initialization(instance);
     }
@@ -164,6 +212,7 @@ Status instance_exit_initialization(Instance *instance)
 
 Status instance_terminate(Instance *instance)
 {
+    instance->terminate_requested = 0;
     instance->progress.phase = PHASE_TERMINATED;
     return STATUS_OK;
 }
@@ -191,6 +240,17 @@ static int step_allowed(Instance *instance, double time, double step_size)
                      repr_double(progress->time, b));
         return 0;
     }
+    const double end = time + step_size;
+    if (!isfinite(end)) {
+        instance_log(instance, STATUS_ERROR, "doStep from t = %s s by %s s ends at t = %s s: allowed range finite",
+                     repr_double(time, a), repr_double(step_size, b), end > 0 ? "inf" : "-inf");
+        return 0;
+    }
+    if (progress->stop_defined && end > progress->stop_time + 1e-9 * fmax(1.0, fabs(progress->stop_time))) {
+        instance_log(instance, STATUS_ERROR, "doStep to t = %s s is past the stop time %s s the importer defined",
+                     repr_double(end, a), repr_double(progress->stop_time, b));
+        return 0;
+    }
     for (size_t i = 0; i < instance->model->n_variables; i++) {
         const Variable *variable = &instance->model->variables[i];
         if (variable->causality != CAUSALITY_INPUT) continue;
@@ -201,6 +261,15 @@ static int step_allowed(Instance *instance, double time, double step_size)
             return 0;
         }
     }
+    /* the models are deterministic: the same step from the same instance data fails again */
+    if (instance->discarded && time == instance->discarded_time && step_size >= instance->discarded_step &&
+        memcmp(instance->data, instance->backup, instance->model->instance_size) == 0) {
+        instance_log(instance, STATUS_ERROR,
+                     "doStep from t = %s s by %s s repeats a discarded step from the same state: the model cannot "
+                     "continue from here (a shorter step, other inputs or an earlier FMU state may)",
+                     repr_double(time, a), repr_double(step_size, b));
+        return 0;
+    }
     return 1;
 }
 
@@ -210,15 +279,25 @@ Status instance_do_step(Instance *instance, double time, double step_size)
     const size_t size = instance->model->instance_size;
     memcpy(instance->backup, instance->data, size);
     instance->message[0] = '\0';
-    const ModelStatus status =
+    ModelStatus status =
         instance->model->step(instance->data, time, step_size, instance->message, sizeof instance->message);
+    /* an output that is not finite is a numerical failure of the step, never returned with OK */
+    if (status == MODEL_OK &&
+        !outputs_finite(instance, instance->data, time + step_size, instance->message, sizeof instance->message))
+        status = MODEL_DISCARD;
     if (status != MODEL_OK) {
         /* nothing of the step is kept: the importer may retry from the step's start */
         memcpy(instance->data, instance->backup, size);
         instance->progress.last_successful_time = instance->progress.time;
+        instance->discarded = status == MODEL_DISCARD;
+        instance->discarded_time = time;
+        instance->discarded_step = step_size;
+        instance->terminate_requested = status == MODEL_DISCARD;
         instance_log(instance, status == MODEL_DISCARD ? STATUS_DISCARD : STATUS_ERROR, "%s", instance->message);
         return status == MODEL_DISCARD ? STATUS_DISCARD : STATUS_ERROR;
     }
+    instance->discarded = 0;
+    instance->terminate_requested = 0;
     instance->progress.time = time + step_size;
     instance->progress.last_successful_time = instance->progress.time;
     return STATUS_OK;
@@ -328,49 +407,84 @@ static size_t state_size(const Instance *instance)
     return sizeof(Progress) + instance->model->instance_size;
 }
 
+/* The node of `state` if this instance made it, else NULL (and the message). */
+static StateNode *owned_state(Instance *instance, const void *state, const char *function)
+{
+    for (StateNode *node = instance->states; node != NULL; node = node->next)
+        if (node == state) return node;
+    instance_log(instance, STATUS_ERROR, "%s: %s is not an FMU state of this instance (%s)", function,
+                 state == NULL ? "NULL" : "the state given", instance->model->identifier);
+    return NULL;
+}
+
+/* A new state in the instance's list, or NULL (and the message) when out of memory. */
+static StateNode *new_state(Instance *instance, const char *function)
+{
+    StateNode *node = malloc(sizeof(StateNode) + instance->model->instance_size);
+    if (node == NULL) {
+        instance_log(instance, STATUS_ERROR, "%s: out of memory", function);
+        return NULL;
+    }
+    node->next = instance->states;
+    instance->states = node;
+    return node;
+}
+
 Status instance_get_state(Instance *instance, void **state, const char *function)
 {
-    if (*state == NULL && (*state = malloc(state_size(instance))) == NULL) {
-        instance_log(instance, STATUS_ERROR, "%s: out of memory", function);
-        return STATUS_ERROR;
-    }
-    memcpy(*state, &instance->progress, sizeof(Progress));
-    memcpy((unsigned char *)*state + sizeof(Progress), instance->data, instance->model->instance_size);
+    StateNode *node = *state == NULL ? new_state(instance, function) : owned_state(instance, *state, function);
+    if (node == NULL) return STATUS_ERROR;
+    node->progress = instance->progress;
+    memcpy(node->data, instance->data, instance->model->instance_size);
+    *state = node;
     return STATUS_OK;
 }
 
 Status instance_set_state(Instance *instance, const void *state, const char *function)
 {
-    if (state == NULL) {
-        instance_log(instance, STATUS_ERROR, "%s: no state given", function);
-        return STATUS_ERROR;
-    }
-    memcpy(&instance->progress, state, sizeof(Progress));
-    memcpy(instance->data, (const unsigned char *)state + sizeof(Progress), instance->model->instance_size);
+    const StateNode *node = owned_state(instance, state, function);
+    if (node == NULL) return STATUS_ERROR;
+    instance->progress = node->progress;
+    memcpy(instance->data, node->data, instance->model->instance_size);
+    instance->terminate_requested = 0;
     return STATUS_OK;
 }
 
-void instance_free_state(void **state)
+Status instance_free_state(Instance *instance, void **state, const char *function)
 {
-    free(*state);
-    *state = NULL;
+    if (*state == NULL) return STATUS_OK; /* FMI: freeing a NULL state does nothing */
+    for (StateNode **link = &instance->states; *link != NULL; link = &(*link)->next) {
+        if (*link == *state) {
+            StateNode *node = *link;
+            *link = node->next;
+            free(node);
+            *state = NULL;
+            return STATUS_OK;
+        }
+    }
+    owned_state(instance, *state, function); /* logs why */
+    return STATUS_ERROR;
 }
 
-/* Serialized: "ehsfmu-state 1", the model's GUID, the state's size, the state. The GUID changes with
- * the variables; a state from another build of the same variables is accepted only with the same size. */
+/* Serialized: "ehsfmu-state 1", the model's GUID, the state's size, the state (the life cycle, then
+ * the model's instance struct). The GUID changes with the variables; a state from another build of the
+ * same variables is accepted only with the same size. */
 #define SERIAL_MAGIC "ehsfmu-state 1"
 #define SERIAL_GUID_SIZE 64
+#define SERIAL_HEADER_SIZE (sizeof SERIAL_MAGIC + SERIAL_GUID_SIZE + sizeof(unsigned long))
 
 size_t instance_serialized_size(const Instance *instance)
 {
-    return sizeof SERIAL_MAGIC + SERIAL_GUID_SIZE + sizeof(unsigned long) + state_size(instance);
+    return SERIAL_HEADER_SIZE + state_size(instance);
 }
 
 Status instance_serialize(Instance *instance, const void *state, unsigned char *bytes, size_t size,
                           const char *function)
 {
     const unsigned long length = (unsigned long)state_size(instance);
-    if (state == NULL || bytes == NULL || size < instance_serialized_size(instance)) {
+    const StateNode *node = owned_state(instance, state, function);
+    if (node == NULL) return STATUS_ERROR;
+    if (bytes == NULL || size < instance_serialized_size(instance)) {
         instance_log(instance, STATUS_ERROR, "%s: %lu bytes given, %lu needed", function, (unsigned long)size,
                      (unsigned long)instance_serialized_size(instance));
         return STATUS_ERROR;
@@ -382,11 +496,71 @@ Status instance_serialize(Instance *instance, const void *state, unsigned char *
     bytes += SERIAL_GUID_SIZE;
     memcpy(bytes, &length, sizeof length);
     bytes += sizeof length;
-    memcpy(bytes, state, length);
+    memcpy(bytes, &node->progress, sizeof(Progress));
+    memcpy(bytes + sizeof(Progress), node->data, instance->model->instance_size);
     return STATUS_OK;
 }
 
-/* 1 if `bytes` are a serialized state of this model with a valid life cycle; logs why not. */
+/* 1 if `progress` is a life cycle the harness can be in; logs why not. */
+static int valid_progress(Instance *instance, const Progress *progress)
+{
+    if (!(progress->phase >= PHASE_INSTANTIATED && progress->phase <= PHASE_TERMINATED) ||
+        (progress->parameters_fixed != 0 && progress->parameters_fixed != 1) ||
+        progress->parameters_fixed != (progress->phase >= PHASE_STEPPING) ||
+        (progress->initialization_failed != 0 && progress->initialization_failed != 1) ||
+        (progress->stop_defined != 0 && progress->stop_defined != 1) || !isfinite(progress->time) ||
+        !isfinite(progress->last_successful_time) ||
+        (progress->stop_defined && !(isfinite(progress->stop_time) && progress->stop_time >= progress->time -
+                                     1e-9 * fmax(1.0, fabs(progress->stop_time)))) ||
+        memchr(progress->failure, '\0', sizeof progress->failure) == NULL) {
+        instance_log(instance, STATUS_ERROR, "the serialized FMU state of %s is damaged (its life cycle is invalid)",
+                     instance->model->identifier);
+        return 0;
+    }
+    return 1;
+}
+
+/* 1 if the model's instance struct `data` (with life cycle `progress`) is one the harness could have
+ * made: Booleans 0 or 1; after a successful initialization, every parameter in its range, the model's
+ * own checks passed (its initialization, run on a copy) and every output finite. Logs why not. */
+static int valid_model_data(Instance *instance, const Progress *progress, const unsigned char *data)
+{
+    const ModelDescriptor *model = instance->model;
+    memcpy(instance->scratch, data, model->instance_size); /* aligned, and the bytes may be anywhere */
+    for (size_t i = 0; i < model->n_variables; i++) {
+        const Variable *variable = &model->variables[i];
+        if (variable->type != TYPE_BOOLEAN) continue;
+        const int value = *(const int *)(instance->scratch + variable->offset);
+        if (value != 0 && value != 1) {
+            instance_log(instance, STATUS_ERROR,
+                         "the serialized FMU state of %s is damaged: Boolean %s = %d (allowed 0 or 1)",
+                         model->identifier, variable->name, value);
+            return 0;
+        }
+    }
+    if (!progress->parameters_fixed || progress->initialization_failed) return 1;
+    Instance view = *instance; /* the range checks read the values through an instance */
+    view.data = instance->scratch;
+    for (size_t i = 0; i < model->n_variables; i++) {
+        const Variable *variable = &model->variables[i];
+        if (variable->causality == CAUSALITY_PARAMETER &&
+            !in_range(&view, variable, instance->message, sizeof instance->message)) {
+            instance_log(instance, STATUS_ERROR, "the serialized FMU state of %s is damaged: %s", model->identifier,
+                         instance->message);
+            return 0;
+        }
+    }
+    if (!outputs_finite(instance, instance->scratch, progress->time, instance->message, sizeof instance->message) ||
+        model->initialize(instance->scratch, progress->time, instance->message, sizeof instance->message) !=
+            MODEL_OK) {
+        instance_log(instance, STATUS_ERROR, "the serialized FMU state of %s is damaged: %s", model->identifier,
+                     instance->message);
+        return 0;
+    }
+    return 1;
+}
+
+/* 1 if `bytes` are a serialized state of this model with a valid life cycle and model data; logs why not. */
 static int valid_serial(Instance *instance, const unsigned char *bytes, size_t size)
 {
     const size_t expected = instance_serialized_size(instance);
@@ -403,31 +577,21 @@ static int valid_serial(Instance *instance, const unsigned char *bytes, size_t s
                      recorded, instance->model->identifier, (unsigned long)state_size(instance));
         return 0;
     }
-    const unsigned char *payload = bytes + sizeof SERIAL_MAGIC + SERIAL_GUID_SIZE + sizeof recorded;
-    /* the life cycle of a damaged state would index tables and shift by its phase: check it */
+    /* a damaged life cycle would index tables by its phase, damaged model data step to NaN or hang */
     Progress progress;
-    memcpy(&progress, payload, sizeof progress);
-    if (!(progress.phase >= PHASE_INSTANTIATED && progress.phase <= PHASE_TERMINATED) ||
-        (progress.parameters_fixed != 0 && progress.parameters_fixed != 1) ||
-        (progress.initialization_failed != 0 && progress.initialization_failed != 1) ||
-        !isfinite(progress.time) || !isfinite(progress.last_successful_time) ||
-        memchr(progress.failure, '\0', sizeof progress.failure) == NULL) {
-        instance_log(instance, STATUS_ERROR, "the serialized FMU state of %s is damaged (its life cycle is invalid)",
-                     instance->model->identifier);
-        return 0;
-    }
-    return 1;
+    memcpy(&progress, bytes + SERIAL_HEADER_SIZE, sizeof progress);
+    return valid_progress(instance, &progress) &&
+           valid_model_data(instance, &progress, bytes + SERIAL_HEADER_SIZE + sizeof(Progress));
 }
 
 Status instance_deserialize(Instance *instance, const unsigned char *bytes, size_t size, void **state)
 {
     if (bytes == NULL || !valid_serial(instance, bytes, size)) return STATUS_ERROR;
-    void *target = *state != NULL ? *state : malloc(state_size(instance));
-    if (target == NULL) {
-        instance_log(instance, STATUS_ERROR, "deserializing an FMU state: out of memory");
-        return STATUS_ERROR;
-    }
-    memcpy(target, bytes + sizeof SERIAL_MAGIC + SERIAL_GUID_SIZE + sizeof(unsigned long), state_size(instance));
-    *state = target;
+    StateNode *node = *state == NULL ? new_state(instance, "deserializing an FMU state")
+                                     : owned_state(instance, *state, "deserializing an FMU state");
+    if (node == NULL) return STATUS_ERROR;
+    memcpy(&node->progress, bytes + SERIAL_HEADER_SIZE, sizeof(Progress));
+    memcpy(node->data, bytes + SERIAL_HEADER_SIZE + sizeof(Progress), instance->model->instance_size);
+    *state = node;
     return STATUS_OK;
 }

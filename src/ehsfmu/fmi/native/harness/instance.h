@@ -9,8 +9,22 @@
  * - at the end of initialization every parameter is checked against its range, then
  *   the model's own checks run; a failure is an Error now and at every later doStep;
  * - a doStep is refused (Error) for a step size that is not positive and finite, a
- *   start time that is not the FMU's time, a non-finite input; a numerical failure of
- *   the model is a Discard with the instance as it was at the step's start;
+ *   start time that is not the FMU's time, an end time that is not finite or lies past
+ *   the stop time the importer defined, a non-finite input; a numerical failure of the
+ *   model, or an output that is not finite after it, is a Discard with the instance as
+ *   it was at the step's start, and the FMU asks to end the simulation (fmi2Terminated,
+ *   fmi3's terminateSimulation): the step cannot be taken from this state;
+ * - a retry of a discarded step from the same state (same instance data, a step at least
+ *   as long) would fail the same way (the models are deterministic): it is an Error, so a
+ *   host that retries without end is stopped; a shorter step, other inputs or a restored
+ *   FMU state are tried as usual;
+ * - terminate is allowed once, after initialization (FMI 2.0's stepComplete and
+ *   stepFailed states); an instance name must be a non-empty, non-blank string;
+ * - FMU states are owned by the instance that made them: a state of another instance is
+ *   refused, and freeing the instance frees the states the importer did not free;
+ * - a deserialized state is checked like the life cycle it carries: Booleans 0 or 1 and,
+ *   once initialized, every parameter in its range and the model's own checks
+ *   (its initialization run on a copy);
  * - messages of status Warning and above always reach the logger, OK messages only
  *   with debug logging on.
  */
@@ -38,8 +52,17 @@ typedef struct {
     int initialization_failed;
     double time;                    /* the FMU's time: start time, then the end of the last step */
     double last_successful_time;    /* end of the last step kept (start of a discarded one) */
+    int stop_defined;               /* the importer defined a stop time: no step may end after it */
+    double stop_time;
     char failure[FAILURE_SIZE];     /* why initialization failed ("not initialized" before) */
 } Progress;
+
+/* An FMU state: a node of the instance's list of states (freed with the instance). */
+typedef struct StateNode {
+    struct StateNode *next;
+    Progress progress;
+    unsigned char data[];           /* the model's instance struct */
+} StateNode;
 
 typedef struct {
     const ModelDescriptor *model;
@@ -50,6 +73,12 @@ typedef struct {
     Progress progress;
     unsigned char *data;            /* the model's instance struct */
     unsigned char *backup;          /* the instance at the start of the current step */
+    unsigned char *scratch;         /* a copy of a deserialized instance, to check it */
+    int discarded;                  /* the last step was discarded; data equals backup since */
+    double discarded_time;          /* its start time */
+    double discarded_step;          /* its step size */
+    int terminate_requested;        /* the last step was discarded: the FMU asks to end */
+    StateNode *states;              /* the FMU states made by this instance */
     char message[FAILURE_SIZE];     /* scratch for the model's messages */
 } Instance;
 
@@ -63,7 +92,9 @@ void instance_log(Instance *instance, Status status, const char *format, ...)
 #endif
     ;
 
-Status instance_setup(Instance *instance, double start_time);
+/* 0 (nothing allocated) for an instance name that is NULL, empty or blank. */
+int instance_name_valid(const char *name);
+Status instance_setup(Instance *instance, double start_time, int stop_defined, double stop_time);
 Status instance_enter_initialization(Instance *instance);
 Status instance_exit_initialization(Instance *instance);
 Status instance_terminate(Instance *instance);
@@ -77,11 +108,11 @@ Status instance_get_int(Instance *instance, VariableType type, const unsigned in
 Status instance_set_int(Instance *instance, VariableType type, const unsigned int references[], size_t n,
                         const int values[]);
 
-/* FMU states: a state is a heap buffer of the life cycle and the model's instance (plain data).
- * `function` names the FMI call in messages. */
+/* FMU states: a state is a StateNode of the instance's list (plain data after the link).
+ * `function` names the FMI call in messages; a state not made by `instance` is refused. */
 Status instance_get_state(Instance *instance, void **state, const char *function);  /* allocates if *state is NULL */
 Status instance_set_state(Instance *instance, const void *state, const char *function);
-void instance_free_state(void **state);
+Status instance_free_state(Instance *instance, void **state, const char *function);
 /* Serialized form: a header naming the model, then the state. */
 size_t instance_serialized_size(const Instance *instance);
 Status instance_serialize(Instance *instance, const void *state, unsigned char *bytes, size_t size,

@@ -165,10 +165,9 @@ static ModelStatus pio_right_hand_side(const double *x, double *dx, const void *
 
 ModelStatus piobc_advance(PIOBC *c, const PIOBCParameters *p, double step, char *message, size_t size)
 {
-    /* Python's math.ceil raises OverflowError on an infinite step / max_step */
-    if (isinf(step / p->max_step - 1e-9))
-        return model_fail(MODEL_DISCARD, message, size, INFINITE_SUBSTEPS_ERROR);
-    const int n = rk4_substeps(step, p->max_step);
+    int n;
+    const ModelStatus status = rk4_substeps(step, p->max_step, &n, message, size);
+    if (status != MODEL_OK) return status;
     const PioArguments args = {c->measurement, c->u_applied, &p->nominal, &c->gains};
     return rk4_advance(pio_right_hand_side, c->estimate, 4, step, n, &args, message, size);
 }

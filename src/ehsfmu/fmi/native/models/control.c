@@ -307,8 +307,9 @@ static ModelStatus sample_robust(HOSMC *c, const ControllerParameters *p, double
     if (c->pending) {
         const InterpolatedInputs inputs = {c->measurement, (measured_force - c->measurement) / step, c->u_applied,
                                            nominal, gains, observer_kind(p)};
-        status = rk4_timed(interpolated_observer, observer, states, step, rk4_substeps(step, p->max_step), &inputs,
-                           message, size);
+        int n;
+        if ((status = rk4_substeps(step, p->max_step, &n, message, size)) != MODEL_OK) return status;
+        status = rk4_timed(interpolated_observer, observer, states, step, n, &inputs, message, size);
         if (status != MODEL_OK) return status;
         const double increment = 0.5 * step * (c->error + error);
         if (integral && !((double)c->limited * increment > 0.0)) sigma = sigma + increment;
@@ -361,10 +362,12 @@ static ModelStatus sample_robust(HOSMC *c, const ControllerParameters *p, double
 /* HOSMC._advance_robust: the reference model; the observer and the integral unless interpolated */
 static ModelStatus advance_robust(HOSMC *c, const ControllerParameters *p, double step, char *message, size_t size)
 {
-    const int n = rk4_substeps(step, p->max_step);
+    int n;
+    ModelStatus status = rk4_substeps(step, p->max_step, &n, message, size);
+    if (status != MODEL_OK) return status;
     const ReferenceModelInputs model_inputs = {c->reference, p->a};
     double model[3] = {c->model[0], c->model[1], c->model[2]};
-    ModelStatus status = rk4_timed(reference_model_callback, model, 3, step, n, &model_inputs, message, size);
+    status = rk4_timed(reference_model_callback, model, 3, step, n, &model_inputs, message, size);
     if (status != MODEL_OK) return status;
     if (p->interpolate_measurement) {
         memcpy(c->model, model, sizeof c->model);
@@ -476,9 +479,11 @@ ModelStatus hosmc_sample(HOSMC *c, const ControllerParameters *p, double measure
 ModelStatus hosmc_advance(HOSMC *c, const ControllerParameters *p, double step, char *message, size_t size)
 {
     if (p->disturbance_rejection) return advance_robust(c, p, step, message, size);
-    const int n = rk4_substeps(step, p->max_step);
+    int n;
+    ModelStatus status = rk4_substeps(step, p->max_step, &n, message, size);
+    if (status != MODEL_OK) return status;
     const ObserverInputs inputs = {c->measurement, c->u_applied, &p->nominal, c->gains};
-    ModelStatus status = rk4_advance(observer_of(p), c->estimate, 3, step, n, &inputs, message, size);
+    status = rk4_advance(observer_of(p), c->estimate, 3, step, n, &inputs, message, size);
     if (status != MODEL_OK) return status;
     c->last_step = step;
     return MODEL_OK;

@@ -1,7 +1,6 @@
 /* Fixed-step RK4, ehsfmu.models.integrators (see integrators.h). */
 #include "integrators.h"
 
-#include <limits.h>
 #include <math.h>
 #include <string.h>
 
@@ -60,9 +59,18 @@ ModelStatus rk4_timed(TimedRightHandSide rhs, double *state, int size, double st
     return MODEL_OK;
 }
 
-int rk4_substeps(double step, double max_step)
+ModelStatus rk4_substeps(double step, double max_step, int *n, char *message, size_t size)
 {
-    double n = ceil(step / max_step - 1e-9);
-    if (!(n < (double)INT_MAX)) return INT_MAX; /* absurd steps: bounded, not undefined */
-    return n < 1.0 ? 1 : (int)n;
+    const double ratio = step / max_step - 1e-9;
+    if (!(ratio <= RK4_MAX_SUBSTEPS)) {
+        char a[32], b[32], c[32];
+        return model_fail(MODEL_ERROR, message, size,
+                          "communication step size = %s is invalid with max_step = %s: allowed range <= %d * "
+                          "max_step = %s s (at most %d RK4 sub-steps per step)",
+                          repr_double(step, a), repr_double(max_step, b), RK4_MAX_SUBSTEPS,
+                          repr_double((double)RK4_MAX_SUBSTEPS * max_step, c), RK4_MAX_SUBSTEPS);
+    }
+    const double count = ceil(ratio);
+    *n = count < 1.0 ? 1 : (int)count;
+    return MODEL_OK;
 }

@@ -28,8 +28,13 @@ typedef ModelStatus (*TimedRightHandSide)(double t, const double *x, double *dx,
 ModelStatus rk4_timed(TimedRightHandSide rhs, double *state, int size, double step, int n, const void *args,
                       char *message, size_t message_size);
 
+/* Most RK4 sub-steps of one communication step (ehsfmu.models.integrators.MAX_SUBSTEPS). */
+#define RK4_MAX_SUBSTEPS 100000
+
 /* Number of RK4 sub-steps for a step of `step` with sub-steps of at most `max_step`:
- * max(1, ceil(step / max_step - 1e-9)), as the Python models compute it. */
-int rk4_substeps(double step, double max_step);
+ * max(1, ceil(step / max_step - 1e-9)), as ehsfmu.models.integrators.substeps computes it;
+ * a step that needs more than RK4_MAX_SUBSTEPS is refused (MODEL_ERROR, the ValueError's text
+ * naming the step and max_step) and *n is left as it was. */
+ModelStatus rk4_substeps(double step, double max_step, int *n, char *message, size_t size);
 
 #endif

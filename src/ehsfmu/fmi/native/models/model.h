@@ -39,7 +39,6 @@ typedef enum { MODEL_OK = 0, MODEL_DISCARD = 1, MODEL_ERROR = 2 } ModelStatus;
 /* Python's messages of the arithmetic errors the models can meet, as the FMUs log them. */
 #define ZERO_DIVISION_ERROR "ZeroDivisionError: float division by zero"
 #define OVERFLOW_ERROR "OverflowError: (34, 'Numerical result out of range')"
-#define INFINITE_SUBSTEPS_ERROR "OverflowError: cannot convert float infinity to integer"
 
 /* Writes a printf-style message into message[size] and returns `status`. */
 ModelStatus model_fail(ModelStatus status, char *message, size_t size, const char *format, ...)

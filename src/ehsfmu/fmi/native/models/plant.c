@@ -50,6 +50,20 @@ void actuator_force_limits(const ActuatorParameters *p, double limits[2])
     limits[1] = p->ks * p->V02 / p->A2;
 }
 
+/* The ChamberVolumeError at force x1 with chamber volumes V1, V2 (Python's _chamber_volume_error). */
+static ModelStatus chamber_volume_error(double x1, double V1, double V2, const ActuatorParameters *p, char *message,
+                                        size_t size)
+{
+    double limits[2];
+    char force[32], low[32], high[32], v1[32], v2[32];
+    actuator_force_limits(p, limits);
+    return model_fail(MODEL_DISCARD, message, size,
+                      "ChamberVolumeError: chamber volume vanished at force F = %s N: the model is valid only for "
+                      "%s < F < %s N (V1 = %s m3, V2 = %s m3)",
+                      repr_double(x1, force), format_g(limits[0], 6, low), format_g(limits[1], 6, high),
+                      format_g(V1, 3, v1), format_g(V2, 3, v2));
+}
+
 /* ks V1 and ks V2 at force x1, the denominators of eq. (4); the ChamberVolumeError where
  * either is not positive. */
 static ModelStatus chamber_denominators(double x1, const ActuatorParameters *p, double *head, double *rod,
@@ -57,16 +71,7 @@ static ModelStatus chamber_denominators(double x1, const ActuatorParameters *p, 
 {
     *head = p->ks * p->V01 + p->A1 * x1;
     *rod = p->ks * p->V02 - p->A2 * x1;
-    if (!(*head > 0.0 && *rod > 0.0)) {
-        double limits[2];
-        char force[32], low[32], high[32], v1[32], v2[32];
-        actuator_force_limits(p, limits);
-        return model_fail(MODEL_DISCARD, message, size,
-                          "ChamberVolumeError: chamber volume vanished at force F = %s N: the model is valid only for "
-                          "%s < F < %s N (V1 = %s m3, V2 = %s m3)",
-                          repr_double(x1, force), format_g(limits[0], 6, low), format_g(limits[1], 6, high),
-                          format_g(*head / p->ks, 3, v1), format_g(*rod / p->ks, 3, v2));
-    }
+    if (!(*head > 0.0 && *rod > 0.0)) return chamber_volume_error(x1, *head / p->ks, *rod / p->ks, p, message, size);
     return MODEL_OK;
 }
 
@@ -131,13 +136,8 @@ ModelStatus pressure_rhs(const double state[4], double v_in, const ActuatorParam
     const double L = state[0], v = state[1], P1 = state[2], P2 = state[3];
     const double V1 = p->V01 + p->A1 * L;
     const double V2 = p->V02 - p->A2 * L;
-    if (!(V1 > 0.0 && V2 > 0.0)) {
-        /* the Python model's check, on the force ks L: near the singularity it may pass
-         * where V1 or V2 is not positive (then the rates below are those of that volume) */
-        double head, rod;
-        ModelStatus status = chamber_denominators(p->ks * L, p, &head, &rod, message, size);
-        if (status != MODEL_OK) return status;
-    }
+    /* the volumes themselves: what eq. (2) divides by */
+    if (!(V1 > 0.0 && V2 > 0.0)) return chamber_volume_error(p->ks * L, V1, V2, p, message, size);
     double Q1, Q2; /* eq. (3) */
     if (v < 0.0) {
         Q1 = actuator_gamma(p) * p->K * v_in;
@@ -147,7 +147,6 @@ ModelStatus pressure_rhs(const double state[4], double v_in, const ActuatorParam
         Q2 = p->K * v_in / actuator_gamma(p);
     }
     const double accel = (P1 * p->A1 - P2 * p->A2 - p->c * v - p->ks * L) / p->m + d1 / p->ks; /* eq. (1) */
-    if (V1 == 0.0 || V2 == 0.0) return model_fail(MODEL_DISCARD, message, size, ZERO_DIVISION_ERROR);
     dstate[0] = v;
     dstate[1] = accel;
     dstate[2] = p->beta_e / V1 * (Q1 - p->A1 * v) + d2 / (2.0 * p->A1); /* eq. (2) */
@@ -197,7 +196,9 @@ static ModelStatus pressure_step_rhs(const double *x, double *dx, const void *ar
 ModelStatus plant_advance(const PlantParameters *p, double state[4], double step, double v_in, double d1, double d2,
                           char *message, size_t size)
 {
-    const int n = rk4_substeps(step, p->max_step);
+    int n;
+    ModelStatus status = rk4_substeps(step, p->max_step, &n, message, size);
+    if (status != MODEL_OK) return status;
     PressureArgs args;
     args.v_in = plant_valve_voltage(p, v_in);
     args.actuator = &p->actuator;

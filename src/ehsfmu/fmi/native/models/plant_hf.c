@@ -205,14 +205,16 @@ static ModelStatus hf_step_rhs(const double *x, double *dx, const void *args, ch
 ModelStatus plant_hf_advance(const PlantHFParameters *p, const double edges[4], double state[6], double step,
                              double v_in, double d1, double d2, char *message, size_t size)
 {
-    const int n = rk4_substeps(step, p->max_step);
+    int n;
+    ModelStatus status = rk4_substeps(step, p->max_step, &n, message, size);
+    if (status != MODEL_OK) return status;
     HFArgs args;
     args.v_in = v_in;
     args.params = p;
     args.edges = edges;
     args.d1 = d1;
     args.d2 = d2;
-    ModelStatus status = rk4_advance(hf_step_rhs, state, 6, step, n, &args, message, size);
+    status = rk4_advance(hf_step_rhs, state, 6, step, n, &args, message, size);
     if (status != MODEL_OK) return status;
     if (!p->valve_dynamics) {
         state[4] = hf_valve_command(v_in, p);
@@ -265,9 +267,18 @@ ModelStatus EHSPlantHF_initialize(EHSPlantHFInstance *m, double start_time, char
     char b0[32], b1[32], b2[32], b3[32];
     (void)start_time;
     /* PlantHFParameters.__post_init__ */
-    if (!(p->Ps > p->Pt))
-        return model_fail(MODEL_ERROR, message, size, "Ps = %s is invalid: allowed range > Pt = %s Pa",
-                          repr_double(p->Ps, b0), repr_double(p->Pt, b1));
+    /* both rest pressures strictly between Pt and Ps: the edge coefficients divide by their drops */
+    double rest[2];
+    rest_pressures(p, rest);
+    if (!(p->Pt < rest[0] && rest[0] < p->Ps && p->Pt < rest[1] && rest[1] < p->Ps)) {
+        const double gamma = actuator_gamma(a);
+        const double ratio = gamma > 1.0 / gamma ? gamma : 1.0 / gamma;
+        return model_fail(MODEL_ERROR, message, size,
+                          "Ps = %s, Pt = %s are invalid: allowed Ps > %s * Pt (gamma = A1/A2 = %s: both rest "
+                          "pressures between Pt and Ps)",
+                          repr_double(p->Ps, b0), repr_double(p->Pt, b1), format_g(ratio, 6, b2),
+                          format_g(gamma, 6, b3));
+    }
     const double low = -a->V01 / a->A1, high = a->V02 / a->A2;
     if (!(low < p->L_min && p->L_min < p->L_max && p->L_max < high))
         return model_fail(MODEL_ERROR, message, size,
