@@ -348,15 +348,17 @@ def test_piobc_gains_square_the_time_unit_with_libm_pow_as_python(c):
     assert_same([*state.gains.proportional, *state.gains.integral], [*gains[0], *gains[1]])
 
 
-def test_piobc_advance_fails_like_python_on_an_infinite_number_of_sub_steps(c):
-    p = PIOBCParameters(max_step=1e-320)
+@pytest.mark.parametrize("max_step, step", [(1e-320, 1e-3), (1e-4, 1e6), (1e-9, 1.0)])
+def test_piobc_advance_refuses_more_than_the_bounded_sub_steps_like_python(c, max_step, step):
+    """A subnormal max_step (infinite ratio) or a huge step: a ValueError naming step and max_step, MODEL_ERROR."""
+    p = PIOBCParameters(max_step=max_step)
     model = PIOBC(p)
-    with pytest.raises(OverflowError) as error:
-        model.advance(1e-3)
+    with pytest.raises(ValueError, match=r"^communication step size = .* is invalid with max_step = ") as error:
+        model.advance(step)
     params, state, message = to_ctypes(p), PIOBCState(), message_buffer()
     c.piobc_init(ctypes.byref(state), ctypes.byref(params))
     before = _c_piobc_state(state)
-    assert c.piobc_advance(ctypes.byref(state), ctypes.byref(params), 1e-3, message, MESSAGE_SIZE) == DISCARD
+    assert c.piobc_advance(ctypes.byref(state), ctypes.byref(params), step, message, MESSAGE_SIZE) == ERROR
     assert message.value.decode() == failure_message(error.value)
     assert _c_piobc_state(state) == before
 

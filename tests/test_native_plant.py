@@ -10,7 +10,9 @@ the C function returns MODEL_DISCARD with the same message text.
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import math
+import types
 
 import pytest
 from hypothesis import event, given, settings
@@ -323,8 +325,9 @@ def test_pressure_rhs_is_bit_identical(lib, case, v, P1, P2, v_in, d1, d2):
     assert_same_outcome(c_outcome(status, message, dstate), python_outcome(pressure_rhs, 0.0, state, v_in, a, d1, d2))
 
 
-def test_pressure_rhs_zero_volume_that_passes_the_force_check_is_a_float_division_by_zero(lib):
-    """A state where V1 = 0 but ks V01 + A1 (ks L) > 0: Python divides by zero, C discards with that text."""
+def test_pressure_rhs_zero_volume_that_passes_the_force_check_is_a_chamber_volume_error(lib):
+    """A state where V1 = 0 but ks V01 + A1 (ks L) > 0: the check is on the volume divided by, not on the
+    force, so both editions raise the ChamberVolumeError (once a ZeroDivisionError in this few-ULP band)."""
     a = ActuatorParameters(beta_e=1685732122.2316558, K=6.551479217765254e-06, A1=0.0024792143540922577,
                            A2=0.0010720566246795583, V01=0.00044049581323229103, V02=0.0002148034195975853,
                            m=4.231126827807845, c=887.3618584446414, ks=237075.5699232972)
@@ -332,8 +335,11 @@ def test_pressure_rhs_zero_volume_that_passes_the_force_check_is_a_float_divisio
     assert a.V01 + a.A1 * state[0] == 0.0
     message = ctypes.create_string_buffer(MESSAGE)
     status = lib.pressure_rhs(array(state), 1.0, to_ctypes(a), 0.0, 0.0, (D * 4)(), message, MESSAGE)
-    assert python_outcome(pressure_rhs, 0.0, state, 1.0, a) == ("discard", "ZeroDivisionError: float division by zero")
-    assert (status, message.value) == (DISCARD, b"ZeroDivisionError: float division by zero")
+    assert a.ks * a.V01 + a.A1 * (a.ks * state[0]) > 0.0
+    text = ("ChamberVolumeError: chamber volume vanished at force F = -42122.536035859666 N: the model is valid only "
+            "for -42122.5 < F < 47501.8 N (V1 = 0 m3, V2 = 0.000405 m3)")
+    assert python_outcome(pressure_rhs, 0.0, state, 1.0, a) == ("discard", text)
+    assert (status, message.value.decode()) == (DISCARD, text)
 
 
 @settings(max_examples=200, deadline=None)
@@ -486,23 +492,32 @@ def test_rest_pressures_and_edge_coefficients_are_bit_identical(lib, params):
     assert_same_outcome(c_outcome(status, message, edges), python_outcome(edge_coefficients, params))
 
 
-def _zero_drop_parameters() -> PlantHFParameters:
-    """Ps = 2 Pt with A1 = 2 A2: the rest pressure P1 equals Pt, so k_AT divides by orifice(0) = 0."""
-    return PlantHFParameters(actuator=ActuatorParameters(A1=2e-3, A2=1e-3), Ps=2e5, Pt=1e5)
+def _zero_drop_fields() -> dict:
+    """Ps = 2 Pt with A1 = 2 A2: the rest pressure P1 equals Pt, so k_AT would divide by orifice(0) = 0."""
+    return dict(actuator=ActuatorParameters(A1=2e-3, A2=1e-3), Ps=2e5, Pt=1e5)
 
 
-def test_a_vanishing_rest_pressure_drop_is_pythons_float_division_by_zero(lib):
-    params = _zero_drop_parameters()
+def test_a_vanishing_rest_pressure_drop_is_refused_with_both_pressures_named(lib):
+    """PlantHFParameters refuses the set (Python and the C initialization, the same text); the edge
+    coefficients on their own still divide as Python does (ZeroDivisionError, a discard)."""
+    fields = _zero_drop_fields()
+    text = ("Ps = 200000.0, Pt = 100000.0 are invalid: allowed Ps > 2 * Pt (gamma = A1/A2 = 2: both rest "
+            "pressures between Pt and Ps)")
+    with pytest.raises(ValueError) as error:
+        PlantHFParameters(**fields)
+    assert str(error.value) == text
+    instance = _plant_hf_instance(PlantHFParameters())
+    instance.params.actuator = to_ctypes(fields["actuator"])
+    instance.params.Ps, instance.params.Pt = fields["Ps"], fields["Pt"]
     message = ctypes.create_string_buffer(MESSAGE)
-    status = lib.edge_coefficients(to_ctypes(params), (D * 4)(), message, MESSAGE)
-    assert python_outcome(edge_coefficients, params) == ("discard", "ZeroDivisionError: float division by zero")
-    assert (status, message.value) == (DISCARD, b"ZeroDivisionError: float division by zero")
-    with pytest.raises(ZeroDivisionError):  # at construction: the adapter's initialization fails (error)
-        PlantHF(params)
-    instance = EHSPlantHFInstance()
-    instance.params = to_ctypes(params)
     assert lib.EHSPlantHF_initialize(ctypes.byref(instance), 0.0, message, MESSAGE) == ERROR
-    assert message.value == b"ZeroDivisionError: float division by zero"
+    assert message.value.decode() == text
+    unchecked = types.SimpleNamespace(**{f.name: getattr(PlantHFParameters(), f.name)
+                                         for f in dataclasses.fields(PlantHFParameters)})
+    unchecked.__dict__.update(fields)
+    status = lib.edge_coefficients(ctypes.byref(instance.params), (D * 4)(), message, MESSAGE)
+    assert python_outcome(edge_coefficients, unchecked) == ("discard", "ZeroDivisionError: float division by zero")
+    assert (status, message.value) == (DISCARD, b"ZeroDivisionError: float division by zero")
 
 
 @settings(max_examples=300, deadline=None)
@@ -669,7 +684,10 @@ def test_ehsplanthf_initialize_does_the_cross_checks_with_the_python_messages(li
 
 
 @pytest.mark.parametrize("changes, text", [
-    (dict(Ps=1000.0), "Ps = 1000.0 is invalid: allowed range > Pt = 100000.0 Pa"),
+    (dict(Ps=1000.0), "Ps = 1000.0, Pt = 100000.0 are invalid: allowed Ps > 1.69278 * Pt (gamma = A1/A2 = "
+                      "1.69278: both rest pressures between Pt and Ps)"),
+    (dict(Ps=1.5e5), "Ps = 150000.0, Pt = 100000.0 are invalid: allowed Ps > 1.69278 * Pt (gamma = A1/A2 = "
+                     "1.69278: both rest pressures between Pt and Ps)"),
     (dict(L_min=-0.2), "L_min = -0.2, L_max = 0.1 are invalid: allowed -0.12501 < L_min < L_max < 0.125086 m "
                        "(both chambers keep a volume)"),
     (dict(L0=0.15), "L0 = 0.15 is invalid: allowed range L_min <= L0 <= L_max (-0.1 .. 0.1 m)"),

@@ -127,7 +127,7 @@ def test_the_spool_saturates_at_the_input_range():
 
 
 def test_invalid_hf_parameters_name_the_field():
-    with pytest.raises(ValueError, match=r"^Ps = 1000.0 is invalid: allowed range > Pt"):
+    with pytest.raises(ValueError, match=r"^Ps = 1000.0, Pt = 100000.0 are invalid: allowed Ps > 1.69278 \* Pt"):
         PlantHFParameters(Ps=1e3, Pt=1e5)
     with pytest.raises(ValueError, match=r"L_min = .* are invalid"):
         PlantHFParameters(L_min=-0.5)

@@ -550,7 +550,15 @@ static int valid_model_data(Instance *instance, const Progress *progress, const 
             return 0;
         }
     }
-    if (!outputs_finite(instance, instance->scratch, progress->time, instance->message, sizeof instance->message) ||
+    /* the model's own checks are those of its initialization: run it on the copy with the inputs at their
+     * start values (the importer may have set any finite inputs since the state was made) */
+    const int finite = outputs_finite(instance, instance->scratch, progress->time, instance->message,
+                                      sizeof instance->message);
+    for (size_t i = 0; finite && i < model->n_variables; i++) {
+        const Variable *variable = &model->variables[i];
+        if (variable->causality == CAUSALITY_INPUT) *(double *)(instance->scratch + variable->offset) = variable->start;
+    }
+    if (!finite ||
         model->initialize(instance->scratch, progress->time, instance->message, sizeof instance->message) !=
             MODEL_OK) {
         instance_log(instance, STATUS_ERROR, "the serialized FMU state of %s is damaged: %s", model->identifier,
@@ -565,8 +573,10 @@ static int valid_serial(Instance *instance, const unsigned char *bytes, size_t s
 {
     const size_t expected = instance_serialized_size(instance);
     unsigned long recorded = 0;
+    char guid[SERIAL_GUID_SIZE] = {0}; /* the header exactly as instance_serialize writes it */
+    strncpy(guid, instance->model->guid, SERIAL_GUID_SIZE - 1);
     if (size != expected || memcmp(bytes, SERIAL_MAGIC, sizeof SERIAL_MAGIC) != 0 ||
-        strncmp((const char *)bytes + sizeof SERIAL_MAGIC, instance->model->guid, SERIAL_GUID_SIZE - 1) != 0) {
+        memcmp(bytes + sizeof SERIAL_MAGIC, guid, SERIAL_GUID_SIZE) != 0) {
         instance_log(instance, STATUS_ERROR, "the serialized FMU state (%lu bytes) is not a state of %s %s",
                      (unsigned long)size, instance->model->identifier, instance->model->guid);
         return 0;
