@@ -108,6 +108,14 @@ int main(int argc, char **argv) {
     SAID("co-simulation only", "model exchange refused with a message");
     check(fmi2Instantiate("noguid", fmi2CoSimulation, NULL, resources, &callbacks, 0, 1) == NULL,
           "a NULL GUID is refused", "an instance");
+    last_message[0] = '\0';
+    check(fmi2Instantiate(NULL, fmi2CoSimulation, guid, resources, &callbacks, 0, 1) == NULL,
+          "a NULL instance name is refused", "an instance");
+    SAID("instanceName = NULL is invalid", "the NULL name is named");
+    last_message[0] = '\0';
+    check(fmi2Instantiate(" \t", fmi2CoSimulation, guid, resources, &callbacks, 0, 1) == NULL,
+          "a blank instance name is refused", "an instance");
+    SAID("non-empty, non-blank", "the blank name is refused with a message");
 
     /* ---- no instance: every call is an error, none crashes ---- */
     fmi2Real value = 0.0;
@@ -136,7 +144,7 @@ int main(int argc, char **argv) {
     fmi2FreeInstance(NULL);
 
     /* ---- an instance without callbacks never logs, and still refuses bad calls ---- */
-    fmi2Component silent = fmi2Instantiate(NULL, fmi2CoSimulation, guid, resources, NULL, 0, 1);
+    fmi2Component silent = fmi2Instantiate("silent", fmi2CoSimulation, guid, resources, NULL, 0, 1);
     check(silent != NULL, "an instance without callbacks", "NULL");
     if (silent != NULL) {
         EXPECT(fmi2DoStep(silent, 0.0, h, 1), fmi2Error, "silent doStep before initialization");
@@ -152,6 +160,8 @@ int main(int argc, char **argv) {
         EXPECT(fmi2SetDebugLogging(c, 1, 1, all), fmi2OK, "setDebugLogging logAll");
 
         /* life cycle out of order */
+        EXPECT(fmi2Terminate(c), fmi2Error, "terminate right after instantiation");
+        SAID("fmi2Terminate is not allowed when the FMU is instantiated", "terminate before initialization says why");
         EXPECT(fmi2DoStep(c, 0.0, h, 1), fmi2Error, "doStep before initialization");
         SAID("cannot step: initialization failed: not initialized", "doStep before initialization says why");
         EXPECT(fmi2ExitInitializationMode(c), fmi2Error, "exitInitializationMode before enter");
@@ -290,15 +300,23 @@ int main(int argc, char **argv) {
             EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &last), fmi2OK, "getRealStatus after a discard");
             check(fabs(last - k * h) < 1e-9, "the last successful time is the discarded step's start", "%.17g",
                   last);
-            EXPECT(fmi2DoStep(c, k * h, h, 1), fmi2Discard, "the same step again");
+            EXPECT(fmi2GetBooleanStatus(c, fmi2Terminated, &boolean), fmi2OK, "getBooleanStatus after a discard");
+            check(boolean == fmi2True, "a discard asks to end the simulation", "fmi2Terminated = %d", boolean);
+            EXPECT(fmi2DoStep(c, k * h, h, 1), fmi2Error, "the same step again");
+            SAID("repeats a discarded step from the same state", "the retry is refused, not discarded again");
             EXPECT(fmi2SetFMUstate(c, saved), fmi2OK, "back to the saved state");
             EXPECT(fmi2SetReal(c, &in, 1, &zero), fmi2OK, "a good input again");
             EXPECT(fmi2DoStep(c, start * h, h, 1), fmi2OK, "the retry from the saved state");
             fmi2FreeFMUstate(c, &saved);
         }
 
+        /* a state the host never frees: fmi2FreeInstance frees it (LeakSanitizer checks) */
+        fmi2FMUstate kept = NULL;
+        EXPECT(fmi2GetFMUstate(c, &kept), fmi2OK, "a state left to fmi2FreeInstance");
+
         /* the end */
         EXPECT(fmi2Terminate(c), fmi2OK, "terminate");
+        EXPECT(fmi2Terminate(c), fmi2Error, "terminate twice");
         EXPECT(fmi2DoStep(c, k * h, h, 1), fmi2Error, "doStep after terminate");
         SAID("doStep is not allowed when the FMU is terminated", "doStep after terminate says why");
         EXPECT(fmi2SetReal(c, &param, 1, &zero), fmi2Error, "setReal after terminate");

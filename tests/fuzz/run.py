@@ -97,6 +97,18 @@ def fuzz(binary: Path, corpus: Path, seconds: float, artifacts: Path, work: Path
     return stats
 
 
+def update_corpus(binary: Path, corpus: Path, found: Path, work: Path) -> None:
+    """Replace ``corpus`` by a smallest set of its inputs and ``found`` with the same coverage."""
+    merged = work / "merged"
+    merged.mkdir()
+    subprocess.run([str(binary), "-set_cover_merge=1", str(merged), str(corpus), str(found)], capture_output=True)
+    if any(merged.iterdir()):
+        for old in corpus.iterdir():
+            old.unlink()
+        for new in merged.iterdir():
+            shutil.copy(new, corpus / new.name)
+
+
 def line_coverage(binary: Path, work: Path) -> dict[str, float]:
     """Line coverage [%] of the harness files from the profiles of a coverage run."""
     profdata, cov = find_tool("llvm-profdata"), find_tool("llvm-cov")
@@ -151,7 +163,7 @@ def main(argv=None) -> int:
                 print(f"{target}: FOUND (exit status {stats['status']}), input kept in {args.artifacts}/\n"
                       + "\n".join(stats["log"].splitlines()[-40:]), flush=True)
             elif args.update_corpus:
-                subprocess.run([str(binary), "-merge=1", str(corpus), str(stats["found"])], capture_output=True)
+                update_corpus(binary, corpus, stats["found"], work)
     return 1 if failures else 0
 
 
