@@ -532,3 +532,24 @@ def test_deserialization_checks_the_models_data(native, version, name, parameter
     assert fmu.messages()[-1].startswith(f"the serialized FMU state of {name} is damaged")
     assert text in fmu.messages()[-1]
     fmu.close()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_a_serialized_state_with_bytes_after_the_guid_is_refused(native, version):
+    """Fuzzing found a state whose GUID field had a byte changed after the GUID's end: it was
+    accepted and serialized back to other bytes. The header must be exactly what the FMU writes."""
+    from fmpy import read_model_description
+
+    path = native("PIOBCController", version)
+    fmu = Native(path, version)
+    assert fmu.start() == OK
+    data = fmu.serialized()
+    guid = read_model_description(str(path)).guid.encode()
+    magic = b"ehsfmu-state 1\0"
+    assert data.startswith(magic + guid + b"\0")
+    tail = len(magic) + len(guid) + 1
+    status, state = fmu.deserialize(_patched(data, tail, bytes([data[tail] ^ 0xCE])))
+    assert (status, state) == (ERROR, None)
+    assert "is not a state of PIOBCController" in fmu.messages()[-1]
+    assert fmu.deserialize(data)[0] == OK
+    fmu.close()

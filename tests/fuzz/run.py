@@ -8,7 +8,8 @@
 Targets (``fuzz_<name>.c`` here): ``state`` (FMU-state deserialization from arbitrary bytes),
 ``calls`` (arbitrary FMI call sequences with checks of their results), ``instantiate`` (odd
 instantiate arguments). Each binary holds the harness of both FMI versions and all seven models
-(see fuzz_common.h). The runs start from the corpus kept in ``tests/fuzz/corpus/<target>``;
+(see fuzz_common.h). The runs start from the corpus kept in ``tests/fuzz/corpus/<target>`` and the
+reproducers of past findings in ``tests/fuzz/regressions/<target>`` (run first, every time);
 new inputs go to a temporary folder unless ``--update-corpus`` merges them (minimized) into the
 kept corpus. A finding (sanitizer report, failed check, timeout) stops the target, keeps its
 input under ``--artifacts`` and makes the exit status 1; reproduce it with
@@ -77,7 +78,7 @@ def _run(command):
         raise SystemExit(f"{' '.join(command)}\n{done.stderr.strip()}")
 
 
-def fuzz(binary: Path, corpus: Path, seconds: float, artifacts: Path, work: Path) -> dict:
+def fuzz(binary: Path, corpus: list[Path], seconds: float, artifacts: Path, work: Path) -> dict:
     """Run ``binary`` for ``seconds`` from ``corpus``; its final statistics and whether it found something."""
     found = work / "found"
     found.mkdir(parents=True, exist_ok=True)
@@ -85,7 +86,7 @@ def fuzz(binary: Path, corpus: Path, seconds: float, artifacts: Path, work: Path
     env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1",
                UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1",
                LLVM_PROFILE_FILE=str(work / "profile-%p.profraw"))
-    command = [str(binary), str(found), str(corpus), f"-max_total_time={int(seconds)}", "-timeout=10",
+    command = [str(binary), str(found), *map(str, corpus), f"-max_total_time={int(seconds)}", "-timeout=10",
                "-rss_limit_mb=1024", "-print_final_stats=1", f"-artifact_prefix={artifacts}/", "-max_len=512"]
     done = subprocess.run(command, capture_output=True, text=True, env=env)
     log = done.stderr
@@ -153,7 +154,9 @@ def main(argv=None) -> int:
             work = Path(tmp) / target
             corpus = HERE / "corpus" / target
             corpus.mkdir(parents=True, exist_ok=True)
-            stats = fuzz(binary, corpus, args.seconds, args.artifacts.resolve(), work)
+            regressions = HERE / "regressions" / target
+            stats = fuzz(binary, [corpus, *([regressions] if regressions.is_dir() else [])], args.seconds,
+                         args.artifacts.resolve(), work)
             coverage = line_coverage(binary, work) if args.coverage else {}
             lines = ", ".join(f"{name} {percent:.1f} %" for name, percent in sorted(coverage.items()))
             print(f"{target}: {stats['executions']} executions in {args.seconds:g} s, cov {stats['cov']}, "
