@@ -462,7 +462,7 @@ def test_plant_discards_a_failing_step_and_keeps_its_state(slave):
         assert last == start + h
     else:
         pytest.fail("no discard with Vin = 1e6")
-    assert status == fmi3Discard and flags == (False, False, False)
+    assert status == fmi3Discard and flags == (False, True, False)  # terminateSimulation: it cannot go on
     assert last == start  # lastSuccessfulTime: the step's start
     assert s.messages[-1][:2] == (fmi3Discard, "logStatusDiscard") and "chamber volume" in s.last()
     after = s.get(s.outputs)
