@@ -30,7 +30,7 @@ from ..models.parameters import ControllerParameters, PlantParameters, Reference
 from ..models.plant import reduced_from_pressure, reduced_rhs
 from ..models.reference import reference_signal
 
-__all__ = ["ClosedLoopSolution", "simulate_closed_loop"]
+__all__ = ["ClosedLoopSolution", "simulate_closed_loop", "closed_loop_rhs"]
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,33 @@ class ClosedLoopSolution:
         return self.x[:, 0] - self.xhat[:, 0]
 
 
+def closed_loop_rhs(plant: PlantParameters, controller, reference: ReferenceParameters,
+                    disturbance: Callable[[float], tuple[float, float]] | None = None, model=None):
+    """The loop's right-hand side ``rhs(t, state)`` and its initial state, state = (x, controller's state).
+
+    ``model`` is the controller's model (built from ``controller`` when not given).
+    """
+    actuator = plant.actuator
+    model = model if model is not None else kind_of_parameters(controller).model(controller)
+    output, controller_rhs = model.continuous_output, model.continuous_rhs
+
+    def clip(v):
+        if plant.saturate_valve:
+            return min(max(v, -plant.Vmax), plant.Vmax)
+        return v
+
+    def rhs(t, state):
+        x, internal = state[:3], state[3:]
+        ref = reference_signal(t, reference)
+        v_in, aux = output(internal, x[0], ref)
+        d1, d2 = disturbance(t) if disturbance else (0.0, 0.0)
+        dx = reduced_rhs(t, x, clip(v_in), actuator, d1, d2)
+        return (*dx, *controller_rhs(internal, x[0], ref, aux))
+
+    x0 = reduced_from_pressure((plant.L0, plant.v0, plant.P1_0, plant.P2_0), actuator)
+    return rhs, (*x0, *model.continuous_state())
+
+
 def simulate_closed_loop(plant: PlantParameters | None = None,
                          controller=None,
                          reference: ReferenceParameters | None = None,
@@ -75,28 +102,13 @@ def simulate_closed_loop(plant: PlantParameters | None = None,
     plant = plant or PlantParameters()
     controller = controller or ControllerParameters()
     reference = reference or ReferenceParameters()
-    actuator = plant.actuator
     model = kind_of_parameters(controller).model(controller)
-    output, controller_rhs = model.continuous_output, model.continuous_rhs
+    output = model.continuous_output
     n_controller = len(model.continuous_state())
-
-    def clip(v):
-        if plant.saturate_valve:
-            return min(max(v, -plant.Vmax), plant.Vmax)
-        return v
-
-    def rhs(t, state):
-        x, internal = state[:3], state[3:]
-        ref = reference_signal(t, reference)
-        v_in, aux = output(internal, x[0], ref)
-        d1, d2 = disturbance(t) if disturbance else (0.0, 0.0)
-        dx = reduced_rhs(t, x, clip(v_in), actuator, d1, d2)
-        return (*dx, *controller_rhs(internal, x[0], ref, aux))
-
+    rhs, initial = closed_loop_rhs(plant, controller, reference, disturbance, model)
     n = int(round(stop_time / output_step))
     time = np.arange(n + 1) * output_step
-    x0 = reduced_from_pressure((plant.L0, plant.v0, plant.P1_0, plant.P2_0), actuator)
-    sol = solve_ivp(rhs, (0.0, time[-1]), (*x0, *model.continuous_state()), method=method, t_eval=time,
+    sol = solve_ivp(rhs, (0.0, time[-1]), initial, method=method, t_eval=time,
                     rtol=rtol, atol=atol, max_step=output_step if max_step is None else max_step)
     if not sol.success:
         raise RuntimeError(f"closed-loop solve failed at t = {sol.t[-1]:.6g} s: {sol.message}")

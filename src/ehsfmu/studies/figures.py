@@ -34,8 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cosim.master import CoSimulationError, simulate_ssp
-from ..models.disturbance import disturbance_signal
-from .continuous import simulate_closed_loop
+from .continuous_compiled import solve_closed_loop
 from .metrics import markdown_table, tracking_metrics
 from .pool import Failed, run_tasks
 from .scenarios import scenario_parameters
@@ -91,9 +90,8 @@ def _cosim(ssp, scenario, step, stop, parameters=None):
 
 def _continuous(ssp, scenario, stop, step, parameters=None):
     plant, controller, reference, disturbance = scenario_parameters(ssp, scenario, parameters)
-    sol = simulate_closed_loop(plant, controller, reference, stop_time=stop, output_step=step,
-                               disturbance=lambda t: disturbance_signal(t, disturbance),
-                               max_step=max(step, CONTINUOUS_MAX_STEP))
+    sol = solve_closed_loop(plant, controller, reference, disturbance, stop_time=stop, output_step=step,
+                            max_step=max(step, CONTINUOUS_MAX_STEP))
     return {"time": sol.time, "r": sol.reference[:, 0], "F": sol.x[:, 0], "Fhat": sol.xhat[:, 0],
             "Vin": sol.v_in, "dF": sol.x[:, 1], "dFhat": sol.xhat[:, 1]}
 
