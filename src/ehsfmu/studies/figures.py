@@ -187,35 +187,40 @@ def baseline_packages(ssp) -> dict[str, Path]:
     return packages
 
 
-def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print,
-                  workers: int | None = None) -> list[Path]:
-    """Run the paper's scenarios on ``workers`` processes and write every figure and ``metrics.md``."""
-    plt = _pyplot()
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    baselines = baseline_packages(ssp)
-    jobs = figure_jobs(ssp, step, stop)
-    runs = run_jobs(jobs, workers, log)
-    cosim3, cont3 = runs["fig3 co-simulation"], runs["fig3 continuous"]
-    label_h = f"co-simulation, h = {step:g} s"
-    written = []
+@dataclass(frozen=True)
+class _Drawing:
+    """What every figure is drawn from: the runs by name, the output folder and the run settings."""
 
-    def save(fig, name):
-        path = outdir / name
+    runs: dict
+    outdir: Path
+    step: float
+    stop: float
+    baselines: tuple[str, ...]
+
+    @property
+    def label_h(self) -> str:
+        return f"co-simulation, h = {self.step:g} s"
+
+    def save(self, fig, name: str) -> Path:
+        plt = _pyplot()
+        path = self.outdir / name
         fig.tight_layout()
         fig.savefig(path, dpi=120)
         plt.close(fig)
-        written.append(path)
+        return path
 
-    def controllers(scenario, kind):
+    def controllers(self, scenario, kind):
         """(label, run, colour) of every controller for ``kind`` = co-simulation or continuous."""
-        yield "HOSMC", runs[f"{scenario} {kind}"], "C0"
-        for index, name in enumerate(baselines, start=1):
-            yield name, runs[f"{scenario} {kind}, {name}"], f"C{index}"
+        yield "HOSMC", self.runs[f"{scenario} {kind}"], "C0"
+        for index, name in enumerate(self.baselines, start=1):
+            yield name, self.runs[f"{scenario} {kind}, {name}"], f"C{index}"
 
+
+def _fig2(d: _Drawing) -> Path:
+    plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
-    for ax, kind, title in ((axes[0], "co-simulation", label_h), (axes[1], "continuous", "continuous")):
-        for label, run, colour in controllers("fig3", kind):
+    for ax, kind, title in ((axes[0], "co-simulation", d.label_h), (axes[1], "continuous", "continuous")):
+        for label, run, colour in d.controllers("fig3", kind):
             if np.all(np.isnan(run["Fhat"])):
                 continue
             observer = {"HOSMC": "HO", "PIOBC": "PIO"}[label]
@@ -225,54 +230,72 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
         ax.legend()
     axes[0].set_ylabel("|F - F̂| [N]")
     fig.suptitle("Fig. 2: estimation error of F, HO vs PIO, r = 1200 + 200 sin 2t")
-    save(fig, "fig2_estimation_error.png")
+    return d.save(fig, "fig2_estimation_error.png")
 
-    for scenario, name, title in (("fig3", "fig3_response.png", "r = 1200 + 200 sin 2t"),
-                                  ("fig6", "fig6_response.png", "r = 1000 + 300 sin 5t")):
-        fig, axes = plt.subplots(2, 2, figsize=(12, 7), gridspec_kw={"width_ratios": [2, 1]})
-        for row, kind, label_kind in ((0, "co-simulation", label_h), (1, "continuous", "continuous")):
-            for ax in axes[row]:
-                ax.plot(runs[f"{scenario} {kind}"]["time"], runs[f"{scenario} {kind}"]["r"], "k--", lw=1,
-                        label="reference r")
-                for label, run, colour in controllers(scenario, kind):
-                    ax.plot(run["time"], run["F"], color=colour, lw=1, label=label)
-                ax.set(ylabel="F [N]")
-            axes[row][1].set_xlim(0, 1.0)
-            axes[row][1].set_title("first second")
-            axes[row][0].set_title(f"Fig. {scenario[-1]}: responses, {title}, {label_kind}")
-        axes[0][0].legend(loc="lower right", fontsize=8)
-        for ax in axes[1]:
-            ax.set_xlabel("t [s]")
-        save(fig, name)
 
+def _responses(d: _Drawing, scenario: str, name: str, title: str) -> Path:
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7), gridspec_kw={"width_ratios": [2, 1]})
+    for row, kind, label_kind in ((0, "co-simulation", d.label_h), (1, "continuous", "continuous")):
+        for ax in axes[row]:
+            ax.plot(d.runs[f"{scenario} {kind}"]["time"], d.runs[f"{scenario} {kind}"]["r"], "k--", lw=1,
+                    label="reference r")
+            for label, run, colour in d.controllers(scenario, kind):
+                ax.plot(run["time"], run["F"], color=colour, lw=1, label=label)
+            ax.set(ylabel="F [N]")
+        axes[row][1].set_xlim(0, 1.0)
+        axes[row][1].set_title("first second")
+        axes[row][0].set_title(f"Fig. {scenario[-1]}: responses, {title}, {label_kind}")
+    axes[0][0].legend(loc="lower right", fontsize=8)
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+    return d.save(fig, name)
+
+
+def _fig3(d: _Drawing) -> Path:
+    return _responses(d, "fig3", "fig3_response.png", "r = 1200 + 200 sin 2t")
+
+
+def _fig6(d: _Drawing) -> Path:
+    return _responses(d, "fig6", "fig6_response.png", "r = 1000 + 300 sin 5t")
+
+
+def _fig4(d: _Drawing) -> Path:
+    plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(9, 9))
-    for label, run, colour in controllers("fig3", "co-simulation"):
+    for label, run, colour in d.controllers("fig3", "co-simulation"):
         axes[0].plot(run["time"], run["r"] - run["F"], color=colour, lw=1, label=label)
         mask = run["time"] >= 2.0
         axes[1].plot(run["time"][mask], (run["r"] - run["F"])[mask], color=colour, lw=1, label=label)
-    for label, run, colour in controllers("fig3", "continuous"):
+    for label, run, colour in d.controllers("fig3", "continuous"):
         mask = run["time"] >= 2.0
         axes[2].plot(run["time"][mask], (run["r"] - run["F"])[mask], color=colour, lw=1, label=label)
-    axes[0].set(ylabel="e = r - F [N]", title=f"Fig. 4: tracking error, r = 1200 + 200 sin 2t, {label_h}")
+    axes[0].set(ylabel="e = r - F [N]", title=f"Fig. 4: tracking error, r = 1200 + 200 sin 2t, {d.label_h}")
     axes[0].set_xlim(0, 2.0)
-    axes[1].set(ylabel="e [N]", title=f"after 2 s, {label_h}")
+    axes[1].set(ylabel="e [N]", title=f"after 2 s, {d.label_h}")
     axes[1].set_yscale("symlog", linthresh=1.0)
     axes[2].set(ylabel="e [N]", title="after 2 s, continuous", xlabel="t [s]")
     axes[2].set_yscale("symlog", linthresh=1e-6)
     axes[0].legend(fontsize=8)
-    save(fig, "fig4_tracking_error.png")
+    return d.save(fig, "fig4_tracking_error.png")
 
+
+def _fig5(d: _Drawing) -> Path:
+    plt = _pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
-    for ax, kind, title in ((axes[0], "co-simulation", label_h), (axes[1], "continuous", "continuous")):
-        for label, run, colour in controllers("fig3", kind):
+    for ax, kind, title in ((axes[0], "co-simulation", d.label_h), (axes[1], "continuous", "continuous")):
+        for label, run, colour in d.controllers("fig3", kind):
             ax.plot(run["time"], run["Vin"], color=colour, lw=1, label=label)
         ax.set(ylabel="Vin [V]", title=f"Fig. 5: control input, r = 1200 + 200 sin 2t, {title}")
         ax.set_xlim(0, 2.0)
     axes[0].legend(fontsize=8)
     axes[1].set_xlabel("t [s]")
-    save(fig, "fig5_control_input.png")
+    return d.save(fig, "fig5_control_input.png")
 
-    sign = runs["fig3 co-simulation, sign switching"]
+
+def _switching(d: _Drawing) -> Path:
+    plt = _pyplot()
+    sign, cosim3 = d.runs["fig3 co-simulation, sign switching"], d.runs["fig3 co-simulation"]
     tv_linear = _metrics(cosim3).total_variation_vin
     tv_sign = _metrics(sign).total_variation_vin
     fig, (full, zoom) = plt.subplots(2, 1, figsize=(8, 6))
@@ -281,18 +304,63 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
                 label=f"sign, Γsw = {SIGN_SWITCHING['controller.switching_gain']:g} N/s³ (TV {tv_sign:.3g} V)")
         ax.plot(cosim3["time"], cosim3["Vin"], label=f"linear Γs, Γ = 1000 /s (TV {tv_linear:.3g} V)")
         ax.set(xlabel="t [s]", ylabel="Vin [V]")
-    full.set_title(f"Switching term: linear (16) vs sign (15), {label_h}; TV after 2 s")
-    zoom_start = round(max(2.0, 0.6 * stop), 2)
+    full.set_title(f"Switching term: linear (16) vs sign (15), {d.label_h}; TV after 2 s")
+    zoom_start = round(max(2.0, 0.6 * d.stop), 2)
     zoom.set_xlim(zoom_start, zoom_start + 0.05)
     window = (sign["time"] >= zoom_start) & (sign["time"] <= zoom_start + 0.05)
     lo, hi = sign["Vin"][window].min(), sign["Vin"][window].max()
     zoom.set_ylim(lo - 0.1 * (hi - lo + 1e-9), hi + 0.1 * (hi - lo + 1e-9))
     zoom.set_title(f"zoom on {zoom_start:.2f}-{zoom_start + 0.05:.2f} s")
     full.legend(loc="upper right")
-    save(fig, "switching_linear_vs_sign.png")
+    return d.save(fig, "switching_linear_vs_sign.png")
 
-    _uncertain_and_saturated(plt, runs, stop, label_h, save)
-    _realistic_actuator(plt, runs, label_h, save, log)
+
+#: Every figure by its drawing function, in the order of the files written.
+FIGURES = ("_fig2", "_fig3", "_fig6", "_fig4", "_fig5", "_switching", "_fig7", "_fig8", "_fig9",
+           "_saturated", "_peaking", "_realistic_actuator")
+
+
+class _Shared:
+    """The drawing the plotting workers inherit when they are forked (no copy of the runs is sent)."""
+
+    drawing: _Drawing | None = None
+
+
+def _draw(name: str) -> Path:
+    return globals()[name](_Shared.drawing)
+
+
+def draw_figures(drawing: _Drawing, workers: int | None = None) -> list[Path]:
+    """Draw every figure of :data:`FIGURES` on ``workers`` forked processes (they share ``drawing``)."""
+    _pyplot()  # imported once, before the workers are forked
+    _Shared.drawing = drawing
+    try:
+        outcomes = run_tasks([(_draw, (name,)) for name in FIGURES], workers, description="figures")
+    finally:
+        _Shared.drawing = None
+    failed = [(n, o) for n, o in zip(FIGURES, outcomes) if isinstance(o, Failed)]
+    if failed:
+        name, outcome = failed[0]
+        raise RuntimeError(f"figure {name.lstrip('_')!r} failed: {outcome.error}")
+    return list(outcomes)
+
+
+def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print,
+                  workers: int | None = None) -> list[Path]:
+    """Run the paper's scenarios on ``workers`` processes and write every figure and ``metrics.md``.
+
+    The figures are drawn on the same number of processes, forked once the runs are done.
+    """
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    baselines = baseline_packages(ssp)
+    jobs = figure_jobs(ssp, step, stop)
+    runs = run_jobs(jobs, workers, log)
+    for name in ("HOSMC", *BASELINES):
+        run = runs[f"fig3 co-simulation, HF plant, {name}"]
+        if "failure" in run:
+            log(f"  {name} failed on the higher-fidelity plant: {run['failure']}")
+    written = draw_figures(_Drawing(runs, outdir, step, stop, tuple(baselines)), workers)
 
     table = outdir / "metrics.md"
     header = (f"Metrics (co-simulation h = {step:g} s, Gauss-Seidel, {stop:g} s; continuous solve "
@@ -317,24 +385,22 @@ def hf_packages(ssp) -> dict[str, Path]:
     return packages
 
 
-def _realistic_actuator(plt, runs, label_h, save, log):
+def _realistic_actuator(d: _Drawing) -> Path:
     """Every controller on the higher-fidelity plant (fig3), against the paper's plant.
 
     A controller that fails on it (the reconstructed PIOBC does) is drawn up to its failure
     and left out of the metrics table.
     """
-    paper_runs, drawn = runs, {}
+    plt = _pyplot()
+    drawn = {}
     for name in ("HOSMC", *BASELINES):
-        run = runs[f"fig3 co-simulation, HF plant, {name}"]
-        if "failure" in run:
-            log(f"  {name} failed on the higher-fidelity plant: {run['failure']}")
-            drawn[name] = (run, f"{name}, HF plant: failed at t = {run['failure_time']:.3g} s")
-        else:
-            drawn[name] = (run, f"{name}, HF plant")
+        run = d.runs[f"fig3 co-simulation, HF plant, {name}"]
+        drawn[name] = (run, f"{name}, HF plant: failed at t = {run['failure_time']:.3g} s" if "failure" in run
+                       else f"{name}, HF plant")
     fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
     for index, name in enumerate(("HOSMC", *BASELINES)):
         hf, label = drawn[name]
-        paper = paper_runs["fig3 co-simulation" + ("" if name == "HOSMC" else f", {name}")]
+        paper = d.runs["fig3 co-simulation" + ("" if name == "HOSMC" else f", {name}")]
         colour = f"C{index}"
         axes[0].plot(hf["time"], hf["F"], color=colour, lw=1, label=label)
         axes[1].plot(hf["time"], hf["r"] - hf["F"], color=colour, lw=1, label=label)
@@ -343,24 +409,27 @@ def _realistic_actuator(plt, runs, label_h, save, log):
         axes[2].plot(hf["time"], hf["Vin"], color=colour, lw=1, label=name)
     reference = drawn["HOSMC"][0]
     axes[0].plot(reference["time"], reference["r"], "k--", lw=1, label="reference")
-    axes[0].set(ylabel="F [N]", title=f"fig3 scenario on the higher-fidelity plant (EHSPlantHF), {label_h}")
+    axes[0].set(ylabel="F [N]", title=f"fig3 scenario on the higher-fidelity plant (EHSPlantHF), {d.label_h}")
     axes[1].set(ylabel="e = r - F [N]", ylim=(-150, 150))
     axes[2].set(ylabel="Vin [V]", xlabel="t [s]", ylim=(-30, 30))
     for ax in axes:
         ax.legend(fontsize=7, loc="upper right")
-    save(fig, "realistic_actuator.png")
+    return d.save(fig, "realistic_actuator.png")
 
 
-def _uncertain_and_saturated(plt, runs, stop, label_h, save):
-    """Figs. 7-9 (uncertain system, Sec. V-B), the saturated valve and the observer peaking."""
+def _pair(d: _Drawing, suffix: str):
+    """(co-simulation, continuous) of the uncertain system (Sec. V-B) with the variation ``suffix``."""
+    return d.runs[f"uncertain co-simulation{suffix}"], d.runs[f"uncertain continuous{suffix}"]
 
-    def pair(suffix):
-        return runs[f"uncertain co-simulation{suffix}"], runs[f"uncertain continuous{suffix}"]
 
-    eps_runs = {eps: pair("" if eps == 0.01 else f", ε = {eps:g}") for eps in EPS_SWEEP}
-    gamma_runs = {gamma: pair("" if gamma == 1000.0 else f", Γ = {gamma:g}") for gamma in GAMMA_SWEEP}
-    saturated = runs["saturated co-simulation (±10 V)"]
+def _gamma_runs(d: _Drawing) -> dict:
+    return {gamma: _pair(d, "" if gamma == 1000.0 else f", Γ = {gamma:g}") for gamma in GAMMA_SWEEP}
 
+
+def _fig7(d: _Drawing) -> Path:
+    """Fig. 7: the observer error on the uncertain system for every eps."""
+    plt, label_h = _pyplot(), d.label_h
+    eps_runs = {eps: _pair(d, "" if eps == 0.01 else f", ε = {eps:g}") for eps in EPS_SWEEP}
     fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
     for eps, (cosim, cont) in eps_runs.items():
         for ax, run in zip(axes, (cont, cosim)):
@@ -369,8 +438,12 @@ def _uncertain_and_saturated(plt, runs, stop, label_h, save):
     axes[1].set(title=label_h, xlabel="t [s]")
     axes[0].legend()
     fig.suptitle("Fig. 7: observer error of F, uncertain system (d1 = 10 cos t, d2 = 100 cos t), Γ = 1000 /s")
-    save(fig, "fig7_estimation_error_eps.png")
+    return d.save(fig, "fig7_estimation_error_eps.png")
 
+
+def _fig8(d: _Drawing) -> Path:
+    """Fig. 8: responses on the uncertain system for every Gamma."""
+    plt, label_h, gamma_runs = _pyplot(), d.label_h, _gamma_runs(d)
     fig, axes = plt.subplots(2, 2, figsize=(12, 7), gridspec_kw={"width_ratios": [2, 1]})
     for row, index, label in ((0, 1, "continuous"), (1, 0, label_h)):
         for gamma, pair in gamma_runs.items():
@@ -386,8 +459,12 @@ def _uncertain_and_saturated(plt, runs, stop, label_h, save):
     axes[0][0].legend(loc="lower right")
     axes[1][0].set_xlabel("t [s]")
     axes[1][1].set_xlabel("t [s]")
-    save(fig, "fig8_responses_gamma.png")
+    return d.save(fig, "fig8_responses_gamma.png")
 
+
+def _fig9(d: _Drawing) -> Path:
+    """Fig. 9: tracking errors on the uncertain system for every Gamma."""
+    plt, label_h, gamma_runs = _pyplot(), d.label_h, _gamma_runs(d)
     fig, axes = plt.subplots(2, 2, figsize=(12, 7))
     for row, index, label in ((0, 1, "continuous"), (1, 0, label_h)):
         for gamma, pair in gamma_runs.items():
@@ -401,9 +478,14 @@ def _uncertain_and_saturated(plt, runs, stop, label_h, save):
     axes[0][0].legend()
     axes[1][0].set_xlabel("t [s]")
     axes[1][1].set_xlabel("t [s]")
-    save(fig, "fig9_tracking_error_gamma.png")
+    return d.save(fig, "fig9_tracking_error_gamma.png")
 
-    nominal = runs["fig3 co-simulation, first second"]
+
+def _saturated(d: _Drawing) -> Path:
+    """The saturated valve: Vin limited to +-10 V, the recovery and the observer's peaking."""
+    plt, label_h = _pyplot(), d.label_h
+    saturated = d.runs["saturated co-simulation (±10 V)"]
+    nominal = d.runs["fig3 co-simulation, first second"]
     early = saturated["time"] <= 1.0
     fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
     axes[0].plot(nominal["time"], nominal["Vin"], ":", label="no limit")
@@ -421,9 +503,13 @@ def _uncertain_and_saturated(plt, runs, stop, label_h, save):
     axes[3].set(ylabel="ŝ [N/s²]", xlabel="t [s]")
     for ax in axes[:3]:
         ax.legend(loc="upper right", fontsize=8)
-    save(fig, "saturated_valve.png")
+    return d.save(fig, "saturated_valve.png")
 
-    peaking = {label: runs[f"peaking, {label}"] for label in ("±10 V limit", "no limit")}
+
+def _peaking(d: _Drawing) -> Path:
+    """Observer peaking from a wrong initial estimate, with and without the valve limit."""
+    plt, label_h = _pyplot(), d.label_h
+    peaking = {label: d.runs[f"peaking, {label}"] for label in ("±10 V limit", "no limit")}
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     for label, run in peaking.items():
         axes[0].plot(run["time"], run["dFhat"], label=f"x̂2, {label}")
@@ -438,4 +524,4 @@ def _uncertain_and_saturated(plt, runs, stop, label_h, save):
     for ax in axes:
         ax.legend(loc="upper right", fontsize=8)
     axes[0].set_xlim(0, 0.3)
-    save(fig, "observer_peaking.png")
+    return d.save(fig, "observer_peaking.png")
