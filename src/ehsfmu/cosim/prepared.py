@@ -272,7 +272,7 @@ class PreparedSystem(CoSimulation):
 
     def _compiled_loop(self, plans, gauss_seidel: bool, row, block):
         loops = self._shared.loops
-        key = (gauss_seidel, len(block))
+        key = (gauss_seidel, len(block), self.compiled)
         if key not in loops:
             loops[key] = super()._compiled_loop(plans, gauss_seidel, row, block)
         return loops[key]
