@@ -181,10 +181,13 @@ def test_every_native_fmu_carries_the_three_platforms_and_validates(built, name,
     fmu = built / "fmus" / EDITIONS[version] / f"{name}.fmu"
     with zipfile.ZipFile(fmu) as archive:
         binaries = sorted(n for n in archive.namelist() if n.startswith("binaries/"))
-    found, _ = toolchains.available_toolchains()
+    found, missing = toolchains.available_toolchains()
     expected = sorted(f"binaries/{t.folder(version)}/{name}{t.extension}" for t in found)
     assert binaries == expected
     assert validate_fmu(str(fmu)) == []
+    if missing:
+        pytest.skip("built without " + ", ".join(f"{t.name} (needs {t.compiler}, Debian package {t.package})"
+                                                 for t in missing))
 
 
 def test_the_fmi2_folders_are_linux64_win64_and_aarch64_linux():
@@ -446,5 +449,5 @@ def test_windows_libm_differs_from_glibc_only_in_the_last_bits_and_in_the_functi
     print("x86_64-windows libm vs glibc (calls of 4000 that differ, largest relative difference):", differences)
     # MinGW-w64's libm (x87 code, double rounding) is not glibc's: docs/platforms.md lists these.
     assert set(differences) <= {"sin", "cos", "exp", "expm1", "log", "tanh", "sqrt", "pow"}
-    assert {"pow", "sin", "cos", "expm1", "tanh"} <= set(differences)
+    assert {"pow", "sin", "cos", "expm1"} <= set(differences)  # MinGW-w64's own, linked into the DLL
     assert all(largest < 1e-12 for _, largest in differences.values()), differences

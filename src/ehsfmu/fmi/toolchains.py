@@ -15,10 +15,9 @@ aarch64 Linux             ``aarch64-linux``   ``aarch64-linux``   ``aarch64-linu
 
 FMI 2.0 names no folder for 64-bit ARM (its names are win32/win64, linux32/linux64,
 darwin32/darwin64), and ``linux64`` is taken by the x86-64 library, so the aarch64
-library of an FMI 2.0 FMU sits in FMI 3.0's folder name, ``aarch64-linux``, which is
-what FMI 2.0 importers that know ARM64 look for. fmpy 0.3.32 on an aarch64 machine
-reads FMI 2.0 binaries from ``linux64``: :func:`library_path` gives the file to pass
-as its ``libraryPath``.
+library of an FMI 2.0 FMU sits in the folder FMI 3.0 names for the platform,
+``aarch64-linux``. fmpy 0.3.32 on an aarch64 machine reads FMI 2.0 binaries from
+``linux64``: :func:`library_path` gives the file to pass as its ``libraryPath``.
 
 The Windows library links the C runtime Windows has (msvcrt.dll) and libgcc
 statically (``-static-libgcc``), so it needs only KERNEL32.dll and msvcrt.dll; it
