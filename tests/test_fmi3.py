@@ -610,10 +610,12 @@ def test_fmu_state_round_trip_is_bit_identical(slave, name):
     other.t = t0
     assert bits(other.get(other.outputs)) == bits(saved)
     assert bits(_run(other, 30)) == bits(later)
-    # deserialized into an existing state
-    s.fmu.deserializeFMUState(data, restored)
-    s.fmu.setFMUState(restored)
+    # deserialized into an existing state (of this instance: a state belongs to the instance that made it)
+    mine = s.fmu.getFMUState()
+    s.fmu.deserializeFMUState(data, mine)
+    s.fmu.setFMUState(mine)
     assert bits(s.get(s.outputs)) == bits(saved)
+    s.fmu.freeFMUState(mine)
     other.fmu.freeFMUState(restored)
 
 

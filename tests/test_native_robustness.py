@@ -448,7 +448,7 @@ def test_a_state_of_another_instance_is_refused(native, version):
     get = "getFMUstate" if version == 2 else "getFMUState"
     state = getattr(first.fmu, get)()
     assert second.call("setFMUstate" if version == 2 else "setFMUState", state) == ERROR
-    assert "is not an FMU state of this instance" in second.messages()[-1]
+    assert second.messages()[-1].endswith("the state given is not an FMU state of this instance of PIController")
     assert first.call("setFMUstate" if version == 2 else "setFMUState", state) == OK
     first.close()
     second.close()

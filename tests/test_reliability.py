@@ -180,7 +180,7 @@ class _RawFmu:
         return [message for status, _, message in self.log if status >= 3]
 
     def close(self):
-        self.fmu.terminate()
+        _status_of(self.fmu.terminate)  # an error before initialization (FMI 2.0 allows it after)
         self.fmu.fmi2FreeInstance(self.fmu.component)
 
 
@@ -605,8 +605,8 @@ def test_reset_then_rerun_is_bit_identical(built, edition):
             fmu.doStep(k * 1e-4, 1e-4)
             trace.append(fmu.getReal(outputs))
         runs.append(np.array(trace))
+        fmu.terminate()
         fmu.reset()
-    fmu.terminate()
     fmu.freeInstance()
     assert runs[0].tobytes() == runs[1].tobytes() and np.abs(runs[0]).max() > 0
 

@@ -19,9 +19,28 @@ typedef struct {
     Phase_ phase;
     int failed;        /* initialization failed */
     double time;
+    int stop_defined;  /* no step may end after the stop time */
+    double stop;
 } Expected;
 
 #define SLOTS 2
+#define MAX_VARIABLES 256
+
+/* The Real variables' values, to compare a restored state with the saved one. */
+static void read_reals(Fmu *fmu, double values[MAX_VARIABLES])
+{
+    for (size_t i = 0; i < fuzz_model->n_variables && i < MAX_VARIABLES; i++)
+        if (fuzz_model->variables[i].type == TYPE_REAL) fmu_get_real(fmu, (unsigned)i, &values[i]);
+}
+
+static void check_reals(Fmu *fmu, const double values[MAX_VARIABLES], const char *after)
+{
+    double now[MAX_VARIABLES];
+    read_reals(fmu, now);
+    for (size_t i = 0; i < fuzz_model->n_variables && i < MAX_VARIABLES; i++)
+        if (fuzz_model->variables[i].type == TYPE_REAL && memcmp(&now[i], &values[i], sizeof now[i]) != 0)
+            FAIL("%s = %.17g after %s, saved %.17g", fuzz_model->variables[i].name, now[i], after, values[i]);
+}
 
 static const Variable *pick_variable(Bytes *b, unsigned *reference)
 {
@@ -48,9 +67,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     Fmu fmu;
     if (!fmu_instantiate(&fmu, "fuzz", take_byte(&b) & 1)) FAIL("instantiation with a good name and GUID failed");
     check_start_values(&fmu, "instantiation");
-    Expected e = {INSTANTIATED, 0, 0.0};
+    Expected e = {INSTANTIATED, 0, 0.0, 0, 0.0};
     void *states[SLOTS] = {NULL, NULL};
     Expected saved[SLOTS];
+    static double saved_values[SLOTS][MAX_VARIABLES];
     int discarded = 0;
     double discarded_step = 0.0;
     for (int calls = 0; calls < 64 && b.size > 0; calls++) {
@@ -67,14 +87,22 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             const int good = isfinite(start) && (!stop_defined || (isfinite(stop) && stop >= start));
             if (fuzz_version == 2 && status == OK && !(e.phase == INSTANTIATED && good))
                 FAIL("fmi2SetupExperiment(%g, %d, %g) OK in phase %d", start, stop_defined, stop, e.phase);
-            if (fuzz_version == 2 && status == OK) e.time = start;
+            if (fuzz_version == 2 && status == OK) {
+                e.time = start;
+                e.stop_defined = stop_defined;
+                e.stop = stop;
+            }
             break;
         }
         case 1:
             status = fmu_enter(&fmu);
             if (status == OK && e.phase != INSTANTIATED) FAIL("enter initialization OK in phase %d", e.phase);
             if (status == OK) e.phase = INITIALIZATION;
-            if (status == OK && fuzz_version == 3) e.time = fmu.start;
+            if (status == OK && fuzz_version == 3) {
+                e.time = fmu.start;
+                e.stop_defined = fmu.stop_defined;
+                e.stop = fmu.stop;
+            }
             break;
         case 2:
             status = fmu_exit(&fmu);
@@ -97,6 +125,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             e.phase = INSTANTIATED;
             e.failed = 0;
             e.time = 0.0;
+            e.stop_defined = 0;
             discarded = 0;
             check_start_values(&fmu, "reset");
             break;
@@ -148,6 +177,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             if (status == OK) {
                 if (e.phase != STEPPING || e.failed) FAIL("doStep OK in phase %d (failed %d)", e.phase, e.failed);
                 if (!(h > 0.0 && isfinite(t + h))) FAIL("doStep(%g, %g) OK", t, h);
+                if (e.stop_defined && t + h > e.stop + 1e-9 * fmax(1.0, fabs(e.stop)))
+                    FAIL("doStep to %.17g OK past the stop time %.17g", t + h, e.stop);
                 check_outputs_finite(&fmu, "doStep");
                 e.time = t + h;
                 discarded = 0;
@@ -166,10 +197,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             if (take_byte(&b) & 1 || states[slot] == NULL) {
                 if (fmu_get_state(&fmu, &states[slot]) != OK) FAIL("get state refused: %s", last_message);
                 saved[slot] = e;
+                read_reals(&fmu, saved_values[slot]);
             } else {
                 if (fmu_set_state(&fmu, states[slot]) != OK) FAIL("set state refused: %s", last_message);
                 e = saved[slot];
                 discarded = 0;
+                check_reals(&fmu, saved_values[slot], "restoring a state");
             }
             break;
         }
@@ -186,6 +219,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             free(bytes);
             if (fmu_free_state(&fmu, &states[slot]) != OK || states[slot] != NULL) FAIL("free state");
             states[slot] = copy;
+            if (fmu_set_state(&fmu, copy) != OK) FAIL("set a deserialized state: %s", last_message);
+            check_reals(&fmu, saved_values[slot], "restoring a deserialized state");
+            e = saved[slot];
+            discarded = 0;
             break;
         }
         }

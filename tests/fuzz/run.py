@@ -13,7 +13,8 @@ reproducers of past findings in ``tests/fuzz/regressions/<target>`` (run first, 
 new inputs go to a temporary folder unless ``--update-corpus`` merges them (minimized) into the
 kept corpus. A finding (sanitizer report, failed check, timeout) stops the target, keeps its
 input under ``--artifacts`` and makes the exit status 1; reproduce it with
-``build/fuzz_<target> <input>``.
+``<build>/fuzz_<target> <input>`` (``--build`` keeps the binaries), and keep the input in
+``tests/fuzz/regressions/<target>/`` once fixed.
 
 Prints one line per target: executions, libFuzzer's coverage counters and, with ``--coverage``,
 the line coverage of instance.c, fmi2.c and fmi3.c.
@@ -137,7 +138,8 @@ def main(argv=None) -> int:
     parser.add_argument("--coverage", action="store_true", help="also measure line coverage (llvm-cov)")
     parser.add_argument("--update-corpus", action="store_true", help="merge new inputs into tests/fuzz/corpus")
     parser.add_argument("--build", type=Path, default=None, help="build folder (default: a temporary one)")
-    parser.add_argument("--artifacts", type=Path, default=Path("fuzz-artifacts"), help="where findings go")
+    parser.add_argument("--artifacts", type=Path, default=Path(tempfile.gettempdir()) / "ehsfmu-fuzz-artifacts",
+                        help="where the inputs of findings go (default: ehsfmu-fuzz-artifacts in the temp folder)")
     args = parser.parse_args(argv)
     clang = find_tool("clang")
     if clang is None:

@@ -410,10 +410,14 @@ static size_t state_size(const Instance *instance)
 /* The node of `state` if this instance made it, else NULL (and the message). */
 static StateNode *owned_state(Instance *instance, const void *state, const char *function)
 {
+    if (state == NULL) {
+        instance_log(instance, STATUS_ERROR, "%s: no state given", function);
+        return NULL;
+    }
     for (StateNode *node = instance->states; node != NULL; node = node->next)
         if (node == state) return node;
-    instance_log(instance, STATUS_ERROR, "%s: %s is not an FMU state of this instance (%s)", function,
-                 state == NULL ? "NULL" : "the state given", instance->model->identifier);
+    instance_log(instance, STATUS_ERROR, "%s: the state given is not an FMU state of this instance of %s", function,
+                 instance->model->identifier);
     return NULL;
 }
 
