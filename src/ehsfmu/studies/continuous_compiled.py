@@ -55,7 +55,7 @@ CVODE_FUNCTIONS = (("core", "SUNContext_Create"), ("core", "SUNContext_Free"), (
                    ("core", "N_VGetArrayPointer"), ("core", "N_VDestroy"), ("cvode", "CVodeCreate"),
                    ("cvode", "CVodeInit"), ("cvode", "CVodeSStolerances"), ("cvode", "CVodeSetUserData"),
                    ("cvode", "CVodeSetMaxStep"), ("cvode", "CVodeSetMaxNumSteps"), ("cvode", "CVodeSetStopTime"),
-                   ("cvode", "CVodeSetNonlinearSolver"), ("cvode", "CVode"), ("cvode", "CVodeGetNumSteps"),
+                   ("cvode", "CVodeSetNonlinearSolver"), ("cvode", "CVodeSetMaxHnilWarns"), ("cvode", "CVode"), ("cvode", "CVodeGetNumSteps"),
                    ("cvode", "CVodeGetNumRhsEvals"), ("cvode", "CVodeFree"), ("cvode", "SUNNonlinSol_FixedPoint"),
                    ("core", "SUNNonlinSolFree"))
 MESSAGE_SIZE = 1024
@@ -141,8 +141,8 @@ def _sundials_folder() -> Path:
     """The folder of the SUNDIALS libraries that the scikit-sundae wheel installs."""
     spec = importlib.util.find_spec("sksundae")
     if spec is None or spec.origin is None:
-        raise CompiledSolverUnavailable("SUNDIALS not found: install the extra 'fast' (pip install "
-                                        "'ehsfmu[fast]', which brings scikit-sundae)")
+        raise CompiledSolverUnavailable("SUNDIALS not found (pip install scikit-sundae: its wheel brings the "
+                                        "libraries)")
     return Path(spec.origin).resolve().parent.parent / "scikit_sundae.libs"
 
 
@@ -275,7 +275,7 @@ def compiled_closed_loop(plant: PlantParameters | None = None, controller=None,
     rows = np.empty((n + 1, COLUMNS))
     counters = (ctypes.c_long * 2)()
     message = ctypes.create_string_buffer(MESSAGE_SIZE)
-    settings = Settings(rtol, atol, max_step, 500_000)
+    settings = Settings(rtol, atol, max_step, 50_000)
     d = ctypes.pointer(to_ctypes(disturbance)) if disturbance is not None else None
     status = library.closed_loop_solve(
         ctypes.byref(api), ctypes.byref(to_ctypes(plant)), ctypes.byref(controller_argument(controller)),

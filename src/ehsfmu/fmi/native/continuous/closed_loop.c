@@ -272,7 +272,8 @@ ModelStatus closed_loop_solve(const CvodeApi *api, const PlantParameters *plant,
         api->CVodeSetMaxStep(memory, settings->max_step) != CV_SUCCESS ||
         api->CVodeSetMaxNumSteps(memory, settings->max_steps_per_output) != CV_SUCCESS ||
         api->CVodeSetStopTime(memory, times[n - 1]) != CV_SUCCESS ||
-        api->CVodeSetNonlinearSolver(memory, nonlinear) != CV_SUCCESS) {
+        api->CVodeSetNonlinearSolver(memory, nonlinear) != CV_SUCCESS ||
+        api->CVodeSetMaxHnilWarns(memory, -1) != CV_SUCCESS) { /* a step too small fails, not printed */
         if (data.status == MODEL_OK) snprintf(message, size, "CVODE: the solver could not be set up");
         status = MODEL_ERROR;
     }

@@ -39,6 +39,7 @@ typedef struct {
     int (*CVodeSetMaxNumSteps)(void *memory, long max_steps);
     int (*CVodeSetStopTime)(void *memory, double stop_time);
     int (*CVodeSetNonlinearSolver)(void *memory, void *solver);
+    int (*CVodeSetMaxHnilWarns)(void *memory, int warnings);
     int (*CVode)(void *memory, double t_out, SunVector y, double *t_reached, int task);
     int (*CVodeGetNumSteps)(void *memory, long *steps);
     int (*CVodeGetNumRhsEvals)(void *memory, long *evaluations);
