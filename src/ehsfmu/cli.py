@@ -126,7 +126,31 @@ def _build_parser() -> argparse.ArgumentParser:
     convergence.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                              help="worker processes for the independent runs (default: one per core)")
     convergence.add_argument("--outdir", type=Path, default=Path("figures"))
+    app = commands.add_parser("app", help="serve the tuning page in the browser (needs the [app] extra)")
+    app.add_argument("ssps", nargs="*", type=Path, metavar="SSP",
+                     help="packages to serve (default: ssp/native/*.ssp)")
+    app.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    app.add_argument("--port", type=int, default=8050, help="port (default 8050)")
     return parser
+
+
+def _app(args) -> int:
+    from .cosim.ssp import SspError
+
+    packages = args.ssps or sorted(EDITION_FOLDERS["native"].glob("*.ssp"))
+    if not packages:
+        raise SspError(f"no package in {EDITION_FOLDERS['native']} (build them with: python build_fmu.py)")
+    missing = [str(p) for p in packages if not p.is_file()]
+    if missing:
+        raise SspError(f"no such SSP file: {', '.join(missing)}")
+    if not 0 < args.port < 65536:
+        raise ValueError(f"--port {args.port}: allowed range 1 ... 65535")
+    try:
+        from .app.page import serve
+    except ImportError as error:
+        raise ImportError(f"the tuning page needs the [app] extra (pip install -e '.[app]'): {error}") from None
+    serve(packages, host=args.host, port=args.port, log=lambda m: print(m, flush=True))
+    return 0
 
 
 def _positive_list(text: str) -> list[float]:
@@ -355,7 +379,7 @@ def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
     try:
         return {"build": _build, "simulate": _simulate, "compare": _compare, "sweep": _sweep, "figures": _figures,
-                "convergence": _convergence, "robustness": _robustness}[args.command](args)
+                "convergence": _convergence, "robustness": _robustness, "app": _app}[args.command](args)
     except (SspError, ParameterError, CoSimulationError, FileNotFoundError, ValueError, ImportError,
             OSError) as error:
         message = " ".join(str(error).split())

@@ -1,0 +1,645 @@
+"""The tuning page: a Dash app over the loaded systems of :mod:`ehsfmu.app.session`.
+
+Every page load is a session of its own (a random id in the tab's memory store): its
+last run (for export and pins), its pins and its band live on the server under that id,
+and every run takes the tab's own values from its controls, so two tabs never see each
+other's parameters. The loaded systems are shared; runs on one system take its lock.
+
+A change of any control reruns the system and redraws F with F_ref (and F̂), e and Vin,
+decimated min/max-preserving (:func:`ehsfmu.app.session.decimate_min_max`), with the
+metrics ``ehsfmu simulate`` prints (:class:`ehsfmu.studies.metrics.MetricsSink`). A value
+outside its range is refused next to its field and the last good plot stays; an FMU
+failure shows its message and time with the rows up to it drawn.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+import uuid
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .band import BandResult, run_band
+from .export import csv_bytes, ssv_text, tuned_package
+from .session import Control, controls_of, decimate_min_max, open_system
+
+__all__ = ["create_app", "Session"]
+
+#: Sessions kept on the server (oldest dropped first): each holds one run's rows for export.
+MAX_SESSIONS = 32
+#: Signals drawn, by panel: (column, label, line style).
+PIN_COLOURS = ("#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+BAND_BOUND = 2.0
+
+
+def _LINE(**kwargs):
+    """A line trace. SVG, not WebGL: a few thousand points draw as fast, and headless browsers have no GPU."""
+    import plotly.graph_objects as go
+
+    return go.Scatter(mode="lines", **kwargs)
+
+
+@dataclass
+class Session:
+    """What the server keeps of one tab."""
+
+    last: dict | None = None          # key, result, values, traces of the last good run
+    pins: list = field(default_factory=list)
+    band_progress: tuple[int, int] = (0, 0)
+    band: BandResult | None = None
+    band_error: str | None = None
+    band_running: bool = False
+    continuous: dict = field(default_factory=dict)
+
+
+_sessions: "OrderedDict[str, Session]" = OrderedDict()
+_sessions_lock = threading.Lock()
+
+
+def session(sid: str) -> Session:
+    with _sessions_lock:
+        state = _sessions.get(sid)
+        if state is None:
+            state = _sessions[sid] = Session()
+            while len(_sessions) > MAX_SESSIONS:
+                _sessions.popitem(last=False)
+        _sessions.move_to_end(sid)
+        return state
+
+
+_controls_cache: dict[tuple, list[Control]] = {}
+
+
+def package_controls(package: str, scenario: str | None) -> list[Control]:
+    key = (package, scenario)
+    if key not in _controls_cache:
+        entry = open_system(package, scenario)
+        _controls_cache[key] = controls_of(package, entry.system.tunables)
+    return _controls_cache[key]
+
+
+def _is_log(control: Control) -> bool:
+    return control.type == "Real" and isinstance(control.value, float) and control.value > 0 and \
+        (control.low is None or control.low >= 0)
+
+
+def slider_range(control: Control) -> tuple[float, float]:
+    """The slider's span: a decade either side (log scale) or ± max(|v|, 1) (linear), within the range."""
+    value = float(control.value)
+    if _is_log(control):
+        low, high = math.log10(value) - 1.0, math.log10(value) + 1.0
+        if control.high is not None and control.high > 0:
+            high = min(high, math.log10(control.high))
+        return low, high
+    width = max(abs(value), 1.0)
+    low, high = value - width, value + width
+    if control.low is not None:
+        low = max(low, control.low)
+    if control.high is not None:
+        high = min(high, control.high)
+    return low, high
+
+
+def slider_of(control: Control, value: float) -> float:
+    if _is_log(control):
+        return math.log10(value) if value > 0 else slider_range(control)[0]
+    return value
+
+
+def value_of_slider(control: Control, position: float) -> float:
+    return float(f"{10.0 ** position:.4g}") if _is_log(control) else float(f"{position:.4g}")
+
+
+def _text(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def parse_values(controls: list[Control], entries: dict) -> tuple[dict, dict]:
+    """``(values, errors)``: each control's parsed value (the scenario's when absent) and refusals."""
+    values, errors = {}, {}
+    for control in controls:
+        raw = entries.get(control.key, control.value)
+        try:
+            values[control.key] = control.parse(raw)
+        except ValueError as error:
+            errors[control.key] = str(error)
+    return values, errors
+
+
+def overrides(controls: list[Control], values: dict) -> dict:
+    """The values that differ from the scenario's: what ``--set`` would say."""
+    by_key = {c.key: c for c in controls}
+    return {k: v for k, v in values.items() if k in by_key and v != by_key[k].value}
+
+
+def run_once(package: str, scenario: str | None, parameters: dict, step: float, stop: float) -> dict:
+    """One run with its metrics and timings; a failure gives the rows up to it and its message."""
+    from ..cosim.master import CoSimulationError
+    from ..studies.metrics import MetricsSink
+
+    entry = open_system(package, scenario)
+    metrics = MetricsSink()
+    sinks = (metrics,) if metrics.applies(entry.system.columns) else ()
+    started = time.perf_counter()
+    failure = None
+    with entry.lock:
+        try:
+            result = entry.system.run(parameters=parameters, step=step, stop=stop, sinks=sinks)
+        except CoSimulationError as error:
+            result, failure = error.result, (str(error), error.time)
+    elapsed = time.perf_counter() - started
+    summary = None
+    if sinks and failure is None:
+        try:
+            summary = metrics.metrics
+        except ValueError:
+            summary = None
+    return {"result": result, "metrics": summary, "failure": failure, "run_seconds": elapsed}
+
+
+def traces_of(result: np.ndarray) -> dict:
+    """The decimated signals of a run, by name (arrays)."""
+    names = result.dtype.names
+    time_ = result["time"]
+    traces = {}
+    if "reference.F_ref" in names and "plant.F" in names:
+        traces["F_ref"] = decimate_min_max(time_, result["reference.F_ref"])
+        traces["F"] = decimate_min_max(time_, result["plant.F"])
+        traces["e"] = decimate_min_max(time_, result["reference.F_ref"] - result["plant.F"])
+    if "controller.Vin" in names:
+        traces["Vin"] = decimate_min_max(time_, result["controller.Vin"])
+    if "controller.xhat1" in names:
+        traces["Fhat"] = decimate_min_max(time_, result["controller.xhat1"])
+    return traces
+
+
+def metrics_text(summary) -> str:
+    """The metrics as ``ehsfmu simulate`` prints them, and the time into ±1 %."""
+    if summary is None:
+        return ""
+    into = "not reached" if math.isnan(summary.time_into_1pct) else f"{summary.time_into_1pct:.4g} s"
+    return (f"max |e| after 2 s = {summary.max_error:.4g} N, RMS e = {summary.rms_error:.4g} N, "
+            f"time into ±1 % = {into}, peak |Vin| = {summary.peak_vin:.4g} V, "
+            f"TV(Vin) after 2 s = {summary.total_variation_vin:.4g} V")
+
+
+def continuous_traces(package: str, scenario: str | None, parameters: dict, stop: float) -> dict:
+    """The continuous closed loop of the paper's plant with these values (F and e), decimated."""
+    from ..models.disturbance import disturbance_signal
+    from ..studies.continuous import simulate_closed_loop
+    from ..studies.scenarios import scenario_parameters
+
+    plant, controller, reference, disturbance = scenario_parameters(package, scenario, parameters)
+    solution = simulate_closed_loop(plant, controller, reference, stop_time=stop, output_step=1e-3,
+                                    disturbance=lambda t: disturbance_signal(t, disturbance))
+    return {"F": decimate_min_max(solution.time, solution.x[:, 0]),
+            "e": decimate_min_max(solution.time, solution.error)}
+
+
+def has_paper_plant(package: str) -> bool:
+    from ..cosim.ssp import read_ssp
+
+    try:
+        sources = {c.name: Path(c.source).stem for c in read_ssp(package).components}
+    except Exception:
+        return False
+    return sources.get("plant") == "EHSPlant" and {"controller", "reference", "disturbance"} <= set(sources)
+
+
+def figure(traces: dict, pins: list, show_estimate: bool, continuous: dict | None, failure_time=None):
+    """The three panels: force (F, F_ref, F̂), error e, voltage Vin; pins faded; continuous dashed."""
+    from plotly.subplots import make_subplots
+
+    fig = make_subplots(rows=3, cols=1, shared_xaxes=True, vertical_spacing=0.04)
+    for index, pin in enumerate(pins):
+        colour = PIN_COLOURS[index % len(PIN_COLOURS)]
+        for panel, name in ((1, "F"), (2, "e"), (3, "Vin")):
+            if name in pin["traces"]:
+                x, y = pin["traces"][name]
+                fig.add_trace(_LINE(x=x, y=y, name=f"pin {index + 1}: {pin['label']}", opacity=0.35,
+                                           line=dict(color=colour, width=1), legendgroup=f"pin{index}",
+                                           showlegend=panel == 1), row=panel, col=1)
+    if "F_ref" in traces:
+        x, y = traces["F_ref"]
+        fig.add_trace(_LINE(x=x, y=y, name="F_ref", line=dict(color="black", dash="dash", width=1)),
+                      row=1, col=1)
+    for panel, name, colour in ((1, "F", "#d62728"), (2, "e", "#d62728"), (3, "Vin", "#ff7f0e")):
+        if name in traces:
+            x, y = traces[name]
+            fig.add_trace(_LINE(x=x, y=y, name=name, line=dict(color=colour, width=1.5)), row=panel, col=1)
+    if show_estimate and "Fhat" in traces:
+        x, y = traces["Fhat"]
+        fig.add_trace(_LINE(x=x, y=y, name="F̂ (observer)", line=dict(color="#1f77b4", width=1,
+                                                                            dash="dot")), row=1, col=1)
+    if continuous:
+        for panel, name in ((1, "F"), (2, "e")):
+            x, y = continuous[name]
+            fig.add_trace(_LINE(x=x, y=y, name=f"{name} continuous", line=dict(color="#7f7f7f", width=1,
+                                                                                        dash="dashdot")),
+                          row=panel, col=1)
+    if failure_time is not None:
+        fig.add_vline(x=failure_time, line=dict(color="red", dash="dot"))
+    fig.update_yaxes(title_text="force [N]", row=1, col=1)
+    fig.update_yaxes(title_text="e = F_ref − F [N]", row=2, col=1)
+    fig.update_yaxes(title_text="Vin [V]", row=3, col=1)
+    fig.update_xaxes(title_text="t [s]", row=3, col=1)
+    fig.update_layout(height=640, margin=dict(l=60, r=10, t=20, b=40), uirevision="keep",
+                      legend=dict(orientation="h", y=1.04, x=0), template="plotly_white")
+    return fig
+
+
+def band_figure(band: BandResult, nominal: dict | None):
+    import plotly.graph_objects as go
+
+    fig = go.Figure()
+    fig.add_trace(go.Scatter(x=band.time, y=band.high, name="e, greatest over the draws",
+                             line=dict(color="#1f77b4", width=0.5)))
+    fig.add_trace(go.Scatter(x=band.time, y=band.low, name="e, least over the draws", fill="tonexty",
+                             fillcolor="rgba(31,119,180,0.3)", line=dict(color="#1f77b4", width=0.5)))
+    if nominal is not None and "e" in nominal:
+        x, y = nominal["e"]
+        fig.add_trace(_LINE(x=x, y=y, name="e, nominal", line=dict(color="#d62728", width=1)))
+    for bound in (band.bound, -band.bound):
+        fig.add_hline(y=bound, line=dict(color="gray", dash="dot"))
+    fig.update_layout(height=320, margin=dict(l=60, r=10, t=20, b=40), template="plotly_white",
+                      xaxis_title="t [s]", yaxis_title="e [N]", legend=dict(orientation="h", y=1.1, x=0))
+    return fig
+
+
+def _control_row(control: Control):
+    from dash import dcc, html
+
+    label = f"{control.name}" + (f" [{control.unit}]" if control.unit else "")
+    title = f"{control.description} — allowed {control.allowed}; start {_text(control.start)}"
+    key = control.key
+    if control.type == "Real":
+        low, high = slider_range(control)
+        widget = [dcc.Input(id={"type": "real", "key": key}, type="text", value=_text(control.value),
+                            debounce=True, className="value", size="10"),
+                  html.Div(dcc.Slider(id={"type": "slider", "key": key}, min=low, max=high, step=(high - low) / 200,
+                                      value=slider_of(control, float(control.value)), marks=None,
+                                      updatemode="mouseup"), className="slider")]
+    else:
+        if control.type == "Boolean":
+            options = [{"label": "true", "value": "true"}, {"label": "false", "value": "false"}]
+        elif control.choices:
+            options = [{"label": f"{k} ({v})", "value": str(k)} for k, v in control.choices.items()]
+        else:
+            options = None
+        widget = [dcc.Dropdown(id={"type": "other", "key": key}, options=options, value=_text(control.value),
+                               clearable=False, className="choice")] if options else \
+            [dcc.Input(id={"type": "other", "key": key}, type="text", value=_text(control.value),
+                       debounce=True, className="value", size="10")]
+    return html.Div([html.Label(label, title=title, className="name"), *widget,
+                     html.Div(id={"type": "refusal", "key": key}, className="refusal")], className="control")
+
+
+def controls_layout(controls: list[Control]):
+    from dash import html
+
+    groups = OrderedDict()
+    for control in controls:
+        groups.setdefault(control.component, []).append(control)
+    return [html.Details([html.Summary(f"{component} ({len(items)})"), *[_control_row(c) for c in items]],
+                         open=component in ("controller", "plant"))
+            for component, items in groups.items()]
+
+
+CSS = """
+body { font-family: sans-serif; margin: 0; }
+.top { display: flex; gap: 1em; align-items: end; padding: 0.5em 1em; background: #f4f4f4; flex-wrap: wrap; }
+.top label { display: block; font-size: 80%; color: #555; }
+.main { display: flex; }
+.side { width: 30em; height: calc(100vh - 5em); overflow-y: auto; padding: 0 0.5em; font-size: 85%; }
+.plots { flex: 1; padding: 0 1em; min-width: 0; }
+.control { display: grid; grid-template-columns: 10em 7em 1fr; gap: 0.3em; align-items: center; margin: 2px 0; }
+.control .choice { grid-column: 2 / span 2; }
+.control .refusal { grid-column: 1 / span 3; color: #b00; font-size: 90%; }
+.control .refusal:empty { display: none; }
+.slider .rc-slider, .slider .dash-slider-container { margin: 0; padding: 0; }
+.failure { color: #b00; font-weight: bold; }
+.metrics { font-family: monospace; }
+.timing { color: #777; font-size: 80%; }
+.section { border-top: 1px solid #ddd; margin-top: 0.5em; padding-top: 0.5em; }
+"""
+
+
+def create_app(packages: list[Path]):
+    """The Dash app serving ``packages`` (``.ssp`` files)."""
+    import dash
+    from dash import ALL, MATCH, Dash, Input, Output, State, ctx, dcc, html, no_update
+
+    packages = [str(Path(p).resolve()) for p in packages]
+    if not packages:
+        raise ValueError("no SSP package to serve")
+    names = {p: Path(p).name for p in packages}
+    app = Dash(__name__, title="ehsfmu tuning", update_title=None)
+    app.index_string = app.index_string.replace("{%css%}", "{%css%}<style>" + CSS + "</style>")
+
+    def layout():
+        from ..cosim.ssp import read_ssp
+
+        first = packages[0]
+        scenarios = read_ssp(first).scenarios
+        return html.Div([
+            dcc.Store(id="session", data=uuid.uuid4().hex),
+            dcc.Store(id="pins-version", data=0),
+            dcc.Download(id="download"),
+            html.Div([
+                html.Div([html.Label("package"), dcc.Dropdown(
+                    id="package", options=[{"label": names[p], "value": p} for p in packages], value=first,
+                    clearable=False, style={"width": "22em"})]),
+                html.Div([html.Label("scenario"), dcc.Dropdown(id="scenario", options=scenarios,
+                                                               value=read_ssp(first).scenario, clearable=False,
+                                                               style={"width": "9em"})]),
+                html.Div([html.Label("step h [s]"), dcc.Input(id="step", type="text", value="0.0001",
+                                                              debounce=True, size="8"),
+                          html.Div(id="step-refusal", className="refusal")]),
+                html.Div([html.Label("stop [s]"), dcc.Input(id="stop", type="text", value="10", debounce=True,
+                                                           size="6"),
+                          html.Div(id="stop-refusal", className="refusal")]),
+                dcc.Checklist(id="show", options=[{"label": "observer F̂", "value": "estimate"},
+                                                  {"label": "continuous truth", "value": "continuous"}],
+                              value=[], inline=True),
+                html.Button("Pin run", id="pin"), html.Button("Clear pins", id="clear-pins"),
+                html.Span(id="pin-count"),
+            ], className="top"),
+            html.Div([
+                html.Div(id="controls", className="side"),
+                html.Div([
+                    html.Div(id="status"),
+                    html.Div(id="metrics", className="metrics"),
+                    html.Div(id="timing", className="timing"),
+                    dcc.Graph(id="graph", config={"displaylogo": False}),
+                    html.Div([
+                        html.H4("Robustness: Monte-Carlo band of e"),
+                        html.Label("draws N "), dcc.Input(id="band-draws", type="number", value=50, min=1,
+                                                          max=1000, step=1, size="5"),
+                        html.Label(" ± P [%] "), dcc.Input(id="band-percent", type="number", value=20, min=0.1,
+                                                            max=99, size="5"),
+                        html.Label(" seed "), dcc.Input(id="band-seed", type="number", value=0, step=1, size="5"),
+                        dcc.Checklist(id="band-params", options=[], value=[], inline=True),
+                        html.Button("Run band", id="band-run"),
+                        html.Span(id="band-progress"),
+                        html.Div(id="band-summary"),
+                        dcc.Interval(id="band-poll", interval=250, disabled=True),
+                        dcc.Graph(id="band-graph", style={"display": "none"}),
+                    ], className="section"),
+                    html.Div([
+                        html.H4("Export"),
+                        html.Button("Run as CSV", id="export-csv"),
+                        html.Button("Parameters as SSV", id="export-ssv"),
+                        html.Label(" scenario name "), dcc.Input(id="export-name", type="text", value="tuned",
+                                                                 size="12"),
+                        html.Button("Package with this set", id="export-ssp"),
+                        html.Div(id="export-refusal", className="refusal"),
+                    ], className="section"),
+                ], className="plots"),
+            ], className="main"),
+        ])
+
+    app.layout = layout
+
+    @app.callback(Output("scenario", "options"), Output("scenario", "value"), Input("package", "value"),
+                  prevent_initial_call=True)
+    def choose_package(package):
+        from ..cosim.ssp import read_ssp
+
+        system = read_ssp(package)
+        return system.scenarios, system.scenario
+
+    @app.callback(Output("controls", "children"), Output("band-params", "options"), Output("band-params", "value"),
+                  Output("show", "options"), Input("package", "value"), Input("scenario", "value"))
+    def build_controls(package, scenario):
+        controls = package_controls(package, scenario)
+        perturbable = [c.key for c in controls if c.component == "plant" and c.type == "Real"
+                       and isinstance(c.value, float) and c.value != 0.0]
+        preferred = [k for k in ("plant.beta_e", "plant.K", "plant.m", "plant.c", "plant.ks") if k in perturbable]
+        show = [{"label": "observer F̂", "value": "estimate"},
+                {"label": "continuous truth", "value": "continuous", "disabled": not has_paper_plant(package)}]
+        return (controls_layout(controls), [{"label": k.split(".", 1)[1], "value": k} for k in perturbable],
+                preferred, show)
+
+    @app.callback(Output({"type": "real", "key": MATCH}, "value"), Output({"type": "slider", "key": MATCH}, "value"),
+                  Input({"type": "real", "key": MATCH}, "value"), Input({"type": "slider", "key": MATCH}, "value"),
+                  State("package", "value"), State("scenario", "value"), prevent_initial_call=True)
+    def follow_slider(text, position, package, scenario):
+        key = ctx.triggered_id["key"]
+        control = next((c for c in package_controls(package, scenario) if c.key == key), None)
+        if control is None:
+            return no_update, no_update
+        if ctx.triggered_id["type"] == "slider":
+            return _text(value_of_slider(control, position)), no_update
+        try:
+            value = control.parse(text)
+        except ValueError:
+            return no_update, no_update
+        low, high = slider_range(control)
+        return no_update, min(max(slider_of(control, value), low), high)
+
+    @app.callback(
+        Output("graph", "figure"), Output("metrics", "children"), Output("status", "children"),
+        Output("timing", "children"), Output({"type": "refusal", "key": ALL}, "children"),
+        Output("step-refusal", "children"), Output("stop-refusal", "children"), Output("pin-count", "children"),
+        Input({"type": "real", "key": ALL}, "value"), Input({"type": "other", "key": ALL}, "value"),
+        Input("step", "value"), Input("stop", "value"), Input("show", "value"), Input("pins-version", "data"),
+        State({"type": "refusal", "key": ALL}, "id"), State("package", "value"), State("scenario", "value"),
+        State("session", "data"))
+    def redraw(reals, others, step_text, stop_text, show, _pins, refusal_ids, package, scenario, sid):
+        started = time.perf_counter()
+        state = session(sid)
+        controls = package_controls(package, scenario)
+        entries = {i["id"]["key"]: v for i, v in zip(ctx.inputs_list[0] + ctx.inputs_list[1], reals + others)}
+        known = {c.key for c in controls}
+        if not entries or not set(entries) <= known:  # the controls of another package are still on the page
+            raise dash.exceptions.PreventUpdate
+        values, errors = parse_values(controls, entries)
+        refusals = [errors.get(i["key"], "") for i in refusal_ids]
+        grid_refusal = {"step": "", "stop": ""}
+        step = stop = None
+        for name, text in (("step", step_text), ("stop", stop_text)):
+            try:
+                number = float(str(text).strip())
+                if not (math.isfinite(number) and number > 0):
+                    raise ValueError
+            except ValueError:
+                grid_refusal[name] = f"{name} = {text!r}: allowed a finite number > 0"
+                continue
+            if name == "step":
+                step = number
+            else:
+                stop = number
+        if step is not None and stop is not None:
+            from ..cosim.master import TimeGrid
+
+            try:
+                TimeGrid.of(0.0, step, stop)
+            except ValueError as error:
+                grid_refusal["stop"] = str(error)
+        pins_text = f"{len(state.pins)} pinned" if state.pins else ""
+        if errors or grid_refusal["step"] or grid_refusal["stop"]:
+            count = len(errors) + bool(grid_refusal["step"]) + bool(grid_refusal["stop"])
+            status = html.Div(f"{count} value(s) refused: the plot shows the last good run", className="failure")
+            return (no_update, no_update, status, no_update, refusals, grid_refusal["step"], grid_refusal["stop"],
+                    pins_text)
+        parameters = overrides(controls, values)
+        key = (package, scenario, tuple(sorted(parameters.items())), step, stop)
+        if state.last is not None and state.last["key"] == key:
+            outcome = state.last
+            run_seconds = decimation_seconds = 0.0
+        else:
+            outcome = run_once(package, scenario, parameters, step, stop)
+            run_seconds = outcome["run_seconds"]
+            decimated = time.perf_counter()
+            outcome["traces"] = traces_of(outcome["result"]) if len(outcome["result"]) else {}
+            decimation_seconds = time.perf_counter() - decimated
+            outcome.update(key=key, values=values, parameters=parameters, package=package, scenario=scenario,
+                           step=step, stop=stop, controls=controls)
+            state.last = outcome
+        continuous = None
+        if "continuous" in (show or []) and has_paper_plant(package):
+            if key not in state.continuous:
+                state.continuous = {key: continuous_traces(package, scenario, parameters, stop)}
+            continuous = state.continuous[key]
+        failure = outcome["failure"]
+        built = time.perf_counter()
+        fig = figure(outcome["traces"], state.pins, "estimate" in (show or []), continuous,
+                     failure[1] if failure else None)
+        figure_seconds = time.perf_counter() - built
+        if failure:
+            rows = len(outcome["result"])
+            status = html.Div(f"FMU failure at t = {failure[1]:.6g} s: {failure[0]} — the {rows} rows up to it "
+                              "are drawn", className="failure", id="failure")
+        else:
+            status = html.Div(f"{names[package]}, scenario {scenario}, {round(stop / step)} steps of {step:g} s"
+                              + (f"; changed: {', '.join(f'{k} = {_text(v)}' for k, v in parameters.items())}"
+                                 if parameters else ""), id="ok")
+        timing = (f"server {1e3 * (time.perf_counter() - started):.0f} ms: run {1e3 * run_seconds:.0f} ms, "
+                  f"decimation {1e3 * decimation_seconds:.1f} ms, figure {1e3 * figure_seconds:.1f} ms")
+        return (fig, metrics_text(outcome["metrics"]), status, timing, refusals, "", "", pins_text)
+
+    @app.callback(Output("pins-version", "data"), Input("pin", "n_clicks"), Input("clear-pins", "n_clicks"),
+                  State("pins-version", "data"), State("session", "data"), prevent_initial_call=True)
+    def pin(_pin, _clear, version, sid):
+        state = session(sid)
+        if ctx.triggered_id == "clear-pins":
+            state.pins.clear()
+        elif state.last is not None and state.last["traces"]:
+            label = ", ".join(f"{k.split('.', 1)[1]}={_text(v)}" for k, v in state.last["parameters"].items())
+            state.pins.append({"traces": state.last["traces"], "label": label or "scenario values"})
+        return (version or 0) + 1
+
+    @app.callback(Output("band-poll", "disabled"), Output("band-progress", "children", allow_duplicate=True),
+                  Input("band-run", "n_clicks"), State("band-draws", "value"), State("band-percent", "value"),
+                  State("band-seed", "value"), State("band-params", "value"), State("session", "data"),
+                  prevent_initial_call=True)
+    def start_band(_clicks, draws, percent, seed, keys, sid):
+        state = session(sid)
+        if state.band_running:
+            return no_update, "a band is running"
+        if state.last is None or state.last["failure"]:
+            return True, "run the loop first (the band perturbs the last good run)"
+        if not keys:
+            return True, "choose the plant parameters to perturb"
+        try:
+            draws = int(draws)
+            fraction = float(percent) / 100.0
+            if not (1 <= draws <= 1000):
+                raise ValueError(f"draws N = {draws}: allowed 1 … 1000")
+            if not 0.0 < fraction < 1.0:
+                raise ValueError(f"P = {percent} %: allowed 0 < P < 100")
+            nominal = {k: float(state.last["values"][k]) for k in keys}
+        except (TypeError, ValueError) as error:
+            return True, str(error)
+        last = state.last
+        base = {k: v for k, v in last["parameters"].items() if k not in nominal}
+        entry = open_system(last["package"], last["scenario"])
+        state.band_running, state.band_error, state.band_progress = True, None, (0, draws)
+
+        def work():
+            try:
+                state.band = run_band(entry.system, entry.lock, base, nominal, fraction, draws, last["step"],
+                                      last["stop"], seed=int(seed or 0), bound=BAND_BOUND,
+                                      on_done=lambda n: setattr(state, "band_progress", (n, draws)))
+                state.band_nominal = last["traces"]
+            except Exception as error:  # the page reports it; the server keeps serving
+                state.band_error = f"{type(error).__name__}: {error}"
+            finally:
+                state.band_running = False
+
+        threading.Thread(target=work, daemon=True).start()
+        return False, f"0 of {draws} draws"
+
+    @app.callback(Output("band-progress", "children"), Output("band-summary", "children"),
+                  Output("band-graph", "figure"), Output("band-graph", "style"),
+                  Output("band-poll", "disabled", allow_duplicate=True),
+                  Input("band-poll", "n_intervals"), State("session", "data"), prevent_initial_call=True)
+    def poll_band(_ticks, sid):
+        state = session(sid)
+        done, total = state.band_progress
+        if state.band_running:
+            return f"{done} of {total} draws", no_update, no_update, no_update, False
+        if state.band_error:
+            return "", html.Div(f"band failed: {state.band_error}", className="failure"), no_update, no_update, True
+        band = state.band
+        if band is None:
+            return "", no_update, no_update, no_update, True
+        summary = [html.Div(f"{band.within} of {band.draws} draws within ±{band.bound:g} N "
+                            f"(max |e| after 2 s): share {100 * band.share:.0f} %", id="band-share")]
+        if band.failures:
+            summary.append(html.Div(f"{len(band.failures)} draw(s) failed:", className="failure"))
+            summary.append(html.Ul([html.Li(text) for text in band.failures[:20]]))
+        return (f"{total} of {total} draws", summary, band_figure(band, getattr(state, "band_nominal", None)),
+                {"display": "block"}, True)
+
+    @app.callback(Output("download", "data"), Output("export-refusal", "children"),
+                  Input("export-csv", "n_clicks"), Input("export-ssv", "n_clicks"), Input("export-ssp", "n_clicks"),
+                  State("export-name", "value"), State("session", "data"), prevent_initial_call=True)
+    def export(_csv, _ssv, _ssp, name, sid):
+        from ..cosim.ssp import SspError
+
+        state = session(sid)
+        last = state.last
+        if last is None:
+            return no_update, "nothing to export yet: no run"
+        stem = Path(last["package"]).stem
+        if ctx.triggered_id == "export-csv":
+            return dcc.send_bytes(csv_bytes(last["result"]), f"{stem}_{last['scenario']}.csv"), ""
+        types = {c.key: c.type for c in last["controls"]}
+        changed = {k: (types[k], v) for k, v in last["parameters"].items()}
+        if ctx.triggered_id == "export-ssv":
+            every = {k: (types[k], v) for k, v in last["values"].items()}
+            text = ssv_text(f"{stem}_{last['scenario']}_tuned", every,
+                            "every parameter of the tuning page, named component.variable (bind at system level)")
+            return dcc.send_string(text, f"{stem}_{last['scenario']}_tuned.ssv"), ""
+        try:
+            data = tuned_package(last["package"], last["scenario"], name, changed, last["step"], last["stop"])
+        except (ValueError, SspError) as error:
+            return no_update, str(error)
+        return dcc.send_bytes(data, f"{stem}_{name.strip()}.ssp"), ""
+
+    return app
+
+
+def serve(packages: list[Path], host: str = "127.0.0.1", port: int = 8050, log=print) -> None:
+    """Serve the page until interrupted; prints its URL first."""
+    import logging
+
+    app = create_app(packages)
+    for package in app_packages(packages):  # load before the first request: the first redraw is fast too
+        open_system(package, None)
+    logging.getLogger("werkzeug").setLevel(logging.ERROR)
+    log(f"ehsfmu app: serving {len(packages)} package(s) on http://{host}:{port}/ (Ctrl-C to stop)")
+    app.run(host=host, port=port, debug=False)
+
+
+def app_packages(packages) -> list[str]:
+    return [str(Path(p).resolve()) for p in packages]

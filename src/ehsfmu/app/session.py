@@ -1,0 +1,279 @@
+r"""Loaded systems, their tunable parameters and the decimation of traces for the tuning page.
+
+A package is read and its FMUs extracted and loaded once per process
+(:func:`open_system`); each run then only instantiates, parameterizes and steps.
+Systems are shared by every browser tab, runs on one system are serialized by its
+lock, and nothing of a tab's parameters stays in the system between runs.
+
+The controls come from the FMUs' model descriptions (:attr:`tunables` of the system);
+where a description has no min/max, the allowed range comes from the parameter
+dataclasses of :mod:`ehsfmu.models.parameters` through the FMU interface tables of
+:mod:`ehsfmu.models.interfaces`, found by the FMU's model identifier. A parameter of an
+FMU the project does not know keeps the description's range (or none).
+
+Decimation for the browser, min/max preserving: the samples :math:`x_0 \ldots x_{n-1}` are
+cut into :math:`B` buckets of consecutive indices; each bucket gives its minimum and its
+maximum, in the order they occur, so every extremum of the trace is drawn and a trace
+of :math:`10^5` steps becomes at most :math:`2B` points.
+"""
+from __future__ import annotations
+
+import math
+import os
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..cosim.master import CoSimulation
+from ..cosim.ssp import read_ssp
+from ..models.interfaces import INTERFACES
+
+__all__ = ["Tunable", "Control", "LoadedSystem", "open_system", "controls_of", "decimate_min_max",
+           "TRACE_BUCKETS"]
+
+#: Buckets of the min/max decimation: a trace sent to the browser has at most twice as many points.
+TRACE_BUCKETS = 2000
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """A parameter of one component as its model description declares it, and its value in the scenario."""
+
+    component: str
+    name: str
+    type: str
+    unit: str
+    description: str
+    start: object
+    min: float | None
+    max: float | None
+    value: object
+
+    @property
+    def key(self) -> str:
+        return f"{self.component}.{self.name}"
+
+
+class LoadedSystem:
+    """A package read once, its FMUs extracted and loaded, ready for many runs.
+
+    Same call shape as :class:`ehsfmu.cosim.prepared.PreparedSystem`; used where that
+    is not available.
+    """
+
+    def __init__(self, ssp_path, scenario: str | None = None):
+        self._cosim = CoSimulation(ssp_path, scenario)
+        self.system = self._cosim.system
+        self._defaults = {name: dict(values) for name, values in self._cosim._assignments.items()}
+
+    @property
+    def columns(self) -> list[str]:
+        return self._cosim.columns
+
+    @property
+    def tunables(self) -> list[Tunable]:
+        rows = []
+        for component in self.system.components:
+            variables = self._cosim._model_descriptions[component.name][2]
+            bound = self._defaults[component.name]
+            for variable in variables.values():
+                if variable.causality != "parameter":
+                    continue
+                start = _typed(variable.type, variable.start)
+                value = bound[variable.name][1] if variable.name in bound else start
+                rows.append(Tunable(component.name, variable.name, variable.type, variable.unit or "",
+                                    variable.description or "", start, _number(variable.min),
+                                    _number(variable.max), value))
+        return rows
+
+    def run(self, parameters: dict | None = None, step: float | None = None, stop: float | None = None,
+            output_interval: float | None = None, sinks=()) -> np.ndarray:
+        """Co-simulate with ``parameters`` over the scenario's values (see :meth:`CoSimulation.run`)."""
+        self._cosim.parameters = dict(parameters or {})
+        self._cosim._check_parameters()
+        return self._cosim.run(step=step, stop=stop, output_interval=output_interval, sinks=sinks)
+
+    def close(self) -> None:
+        self._cosim.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _typed(kind: str, text):
+    if text is None:
+        return None
+    if kind == "Real":
+        return float(text)
+    if kind == "Boolean":
+        return str(text).strip().lower() in ("1", "true")
+    return int(text)
+
+
+def _number(text) -> float | None:
+    return None if text is None else float(text)
+
+
+def _system_class():
+    """The project's prepared system where it exists, else :class:`LoadedSystem`."""
+    try:
+        from ..cosim.prepared import PreparedSystem
+    except ImportError:
+        return LoadedSystem
+    return PreparedSystem
+
+
+_systems: dict[tuple, object] = {}
+_systems_lock = threading.Lock()
+
+
+@dataclass
+class _Entry:
+    system: object
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+def open_system(ssp_path, scenario: str | None = None) -> _Entry:
+    """The loaded system of a package and scenario in this process (loaded on first use).
+
+    Returns an entry with ``system`` and the ``lock`` that serializes its runs.
+    """
+    key = (str(Path(ssp_path).resolve()), scenario, os.getpid())
+    with _systems_lock:
+        entry = _systems.get(key)
+        if entry is None:
+            entry = _systems[key] = _Entry(_system_class()(Path(ssp_path), scenario=scenario))
+        return entry
+
+
+@dataclass(frozen=True)
+class Control:
+    """What the page needs to draw and check one parameter's control.
+
+    ``low``/``high`` bound the value (``low_open``: strictly above ``low``); ``choices`` maps
+    the allowed integers of an enumeration to their names.
+    """
+
+    key: str
+    component: str
+    name: str
+    type: str
+    unit: str
+    description: str
+    start: object
+    value: object
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    finite: bool = True
+    choices: dict | None = None
+
+    @property
+    def allowed(self) -> str:
+        """The allowed values in words."""
+        if self.type == "Boolean":
+            return "true or false"
+        if self.choices:
+            return "one of " + ", ".join(f"{k} ({v})" for k, v in self.choices.items())
+        parts = []
+        if self.low is not None:
+            parts.append(f"{'>' if self.low_open else '>='} {self.low:g}")
+        if self.high is not None:
+            parts.append(f"<= {self.high:g}")
+        text = " and ".join(parts) if parts else "any value"
+        return f"{text}, finite" if self.finite and self.type == "Real" else text
+
+    def parse(self, value):
+        """The value typed or chosen, converted and checked; ``ValueError`` saying the allowed range."""
+        label = f"{self.key} = {value!r}"
+        if self.type == "Boolean":
+            if isinstance(value, bool):
+                return value
+            text = str(value).strip().lower()
+            if text in ("1", "true"):
+                return True
+            if text in ("0", "false"):
+                return False
+            raise ValueError(f"{label}: allowed true or false")
+        try:
+            number = float(str(value).strip()) if not isinstance(value, (int, float)) else float(value)
+        except ValueError:
+            raise ValueError(f"{label} is not a number: allowed {self.allowed}") from None
+        if self.type != "Real":
+            if not number.is_integer():
+                raise ValueError(f"{label} is not an integer: allowed {self.allowed}")
+            number = int(number)
+            if self.choices and number not in self.choices:
+                raise ValueError(f"{label} is outside the allowed range: {self.allowed}")
+        bad = math.isnan(number) or (self.finite and math.isinf(number))
+        if self.low is not None:
+            bad = bad or (number <= self.low if self.low_open else number < self.low)
+        if self.high is not None:
+            bad = bad or number > self.high
+        if bad:
+            raise ValueError(f"{label} is outside the allowed range: {self.allowed}")
+        return number
+
+
+def _dataclass_ranges(ssp_path) -> dict[str, dict]:
+    """``{"component.variable": field metadata}`` from the parameter dataclasses of the package's FMUs."""
+    ranges = {}
+    for component in read_ssp(ssp_path).components:
+        interface = INTERFACES.get(Path(component.source).stem)
+        if interface is None:
+            continue
+        for variable in interface.variables():
+            if variable.causality == "parameter" and variable.meta is not None:
+                ranges[f"{component.name}.{variable.name}"] = variable.meta
+    return ranges
+
+
+def controls_of(ssp_path, tunables) -> list[Control]:
+    """One control per tunable, its range from the model description, else from the dataclasses."""
+    ranges = _dataclass_ranges(ssp_path)
+    controls = []
+    for t in tunables:
+        meta = ranges.get(t.key, {})
+        low, high = t.min, t.max
+        low_open = False
+        if low is None and meta.get("low") is not None:
+            low, low_open = float(meta["low"]), bool(meta.get("low_open", True))
+        if high is None and meta.get("high") is not None:
+            high = float(meta["high"])
+        controls.append(Control(t.key, t.component, t.name, t.type, t.unit or "", t.description or "", t.start,
+                                t.value, low, high, low_open, bool(meta.get("finite", True)),
+                                meta.get("choices") if t.type in ("Integer", "Enumeration") else None))
+    return controls
+
+
+def decimate_min_max(time: np.ndarray, values: np.ndarray, buckets: int = TRACE_BUCKETS):
+    """``(time, values)`` reduced to each bucket's minimum and maximum in time order (module docstring)."""
+    n = len(values)
+    if n <= 2 * buckets:
+        return np.asarray(time), np.asarray(values)
+    edges = np.linspace(0, n, buckets + 1).astype(np.int64)
+    starts = edges[:-1]
+    lows = np.minimum.reduceat(values, starts)
+    highs = np.maximum.reduceat(values, starts)
+    # index of the first minimum / maximum inside each bucket
+    bucket_of = np.repeat(np.arange(buckets), np.diff(edges))
+    is_low = values == lows[bucket_of]
+    is_high = values == highs[bucket_of]
+    # a bucket whose extremum is NaN matches nothing: its first sample stands in
+    low_index = np.where((index := _first_per_bucket(is_low, bucket_of, buckets)) < 0, starts, index)
+    high_index = np.where((index := _first_per_bucket(is_high, bucket_of, buckets)) < 0, starts, index)
+    picked = np.sort(np.stack([low_index, high_index], axis=1), axis=1).ravel()
+    return np.asarray(time)[picked], np.asarray(values)[picked]
+
+
+def _first_per_bucket(mask: np.ndarray, bucket_of: np.ndarray, buckets: int) -> np.ndarray:
+    indices = np.flatnonzero(mask)
+    first = np.full(buckets, -1, dtype=np.int64)
+    # reversed assignment: the first index of each bucket is written last and wins
+    first[bucket_of[indices[::-1]]] = indices[::-1]
+    return first
