@@ -10,7 +10,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "ehsfmu"
 #: Subpackages, bottom up; a module may import its own layer and the layers below.
-LAYERS = {"models": 0, "fmi": 1, "cosim": 1, "studies": 2}
+LAYERS = {"models": 0, "fmi": 1, "cosim": 1, "studies": 2, "app": 3}
 
 
 def test_models_import_no_fmi_scipy_or_matplotlib():
