@@ -209,14 +209,14 @@ class Control:
                 raise ValueError(f"{label} is not an integer: allowed {self.allowed}")
             number = int(number)
             if self.choices and number not in self.choices:
-                raise ValueError(f"{label} is outside the allowed range: {self.allowed}")
+                raise ValueError(f"{label} is out of range: allowed {self.allowed}")
         bad = math.isnan(number) or (self.finite and math.isinf(number))
         if self.low is not None:
             bad = bad or (number <= self.low if self.low_open else number < self.low)
         if self.high is not None:
             bad = bad or number > self.high
         if bad:
-            raise ValueError(f"{label} is outside the allowed range: {self.allowed}")
+            raise ValueError(f"{label} is out of range: allowed {self.allowed}")
         return number
 
 
