@@ -110,10 +110,6 @@ def slider_of(control: Control, value: float) -> float:
     return value
 
 
-def value_of_slider(control: Control, position: float) -> float:
-    return float(f"{10.0 ** position:.4g}") if _is_log(control) else float(f"{position:.4g}")
-
-
 def _text(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -165,8 +161,13 @@ def run_once(package: str, scenario: str | None, parameters: dict, step: float, 
     return {"result": result, "metrics": summary, "failure": failure, "run_seconds": elapsed}
 
 
+def _shipped(pair):
+    """A decimated trace in single precision: half the bytes to the browser, 7 digits are plenty for a plot."""
+    return tuple(np.asarray(a, dtype=np.float32) for a in pair)
+
+
 def traces_of(result: np.ndarray) -> dict:
-    """The decimated signals of a run, by name (arrays)."""
+    """The decimated signals of a run, by name (float32 arrays)."""
     names = result.dtype.names
     time_ = result["time"]
     traces = {}
@@ -178,7 +179,7 @@ def traces_of(result: np.ndarray) -> dict:
         traces["Vin"] = decimate_min_max(time_, result["controller.Vin"])
     if "controller.xhat1" in names:
         traces["Fhat"] = decimate_min_max(time_, result["controller.xhat1"])
-    return traces
+    return {name: _shipped(pair) for name, pair in traces.items()}
 
 
 def metrics_text(summary) -> str:
@@ -256,6 +257,20 @@ def figure(traces: dict, pins: list, show_estimate: bool, continuous: dict | Non
     return fig
 
 
+def band_setting(name: str, text, kind, low, high, open_ends: bool = False):
+    """A setting of the band typed on the page, checked; ``ValueError`` with the allowed range."""
+    allowed = f"{kind.__name__ == 'int' and 'a whole number' or 'a number'} " + \
+        (f"{low:g} < {name} < {high:g}" if open_ends else f"{low:g} … {high:g}")
+    try:
+        value = kind(str(text).strip())
+    except ValueError:
+        raise ValueError(f"{name} = {text!r}: allowed {allowed}") from None
+    inside = low < value < high if open_ends else low <= value <= high
+    if not inside or (kind is float and not math.isfinite(value)):
+        raise ValueError(f"{name} = {text!r}: allowed {allowed}")
+    return value
+
+
 def band_figure(band: BandResult, nominal: dict | None):
     import plotly.graph_objects as go
 
@@ -286,7 +301,8 @@ def _control_row(control: Control):
                             debounce=True, className="value", size="10"),
                   html.Div(dcc.Slider(id={"type": "slider", "key": key}, min=low, max=high, step=(high - low) / 200,
                                       value=slider_of(control, float(control.value)), marks=None,
-                                      updatemode="mouseup"), className="slider")]
+                                      updatemode="mouseup", className="log" if _is_log(control) else "linear"),
+                           className="slider")]
     else:
         if control.type == "Boolean":
             options = [{"label": "true", "value": "true"}, {"label": "false", "value": "false"}]
@@ -328,6 +344,8 @@ body { font-family: sans-serif; margin: 0; }
 .failure { color: #b00; font-weight: bold; }
 .metrics { font-family: monospace; }
 .timing { color: #777; font-size: 80%; }
+.row { display: flex; gap: 1.5em; margin-bottom: 0.3em; }
+.row label { display: flex; gap: 0.4em; align-items: center; }
 .section { border-top: 1px solid #ddd; margin-top: 0.5em; padding-top: 0.5em; }
 """
 
@@ -381,12 +399,16 @@ def create_app(packages: list[Path]):
                     dcc.Graph(id="graph", config={"displaylogo": False}),
                     html.Div([
                         html.H4("Robustness: Monte-Carlo band of e"),
-                        html.Label("draws N "), dcc.Input(id="band-draws", type="number", value=50, min=1,
-                                                          max=1000, step=1, size="5"),
-                        html.Label(" ± P [%] "), dcc.Input(id="band-percent", type="number", value=20, min=0.1,
-                                                            max=99, size="5"),
-                        html.Label(" seed "), dcc.Input(id="band-seed", type="number", value=0, step=1, size="5"),
-                        dcc.Checklist(id="band-params", options=[], value=[], inline=True),
+                        html.Div([
+                            html.Label(["draws N", dcc.Input(id="band-draws", type="text", value="50", size="5",
+                                                             debounce=True)]),
+                            html.Label(["± P [%]", dcc.Input(id="band-percent", type="text", value="20", size="5",
+                                                             debounce=True)]),
+                            html.Label(["seed", dcc.Input(id="band-seed", type="text", value="0", size="5",
+                                                          debounce=True)]),
+                        ], className="row"),
+                        html.Div(["perturbed plant parameters: ",
+                                  dcc.Checklist(id="band-params", options=[], value=[], inline=True)]),
                         html.Button("Run band", id="band-run"),
                         html.Span(id="band-progress"),
                         html.Div(id="band-summary"),
@@ -428,22 +450,27 @@ def create_app(packages: list[Path]):
         return (controls_layout(controls), [{"label": k.split(".", 1)[1], "value": k} for k in perturbable],
                 preferred, show)
 
-    @app.callback(Output({"type": "real", "key": MATCH}, "value"), Output({"type": "slider", "key": MATCH}, "value"),
-                  Input({"type": "real", "key": MATCH}, "value"), Input({"type": "slider", "key": MATCH}, "value"),
-                  State("package", "value"), State("scenario", "value"), prevent_initial_call=True)
-    def follow_slider(text, position, package, scenario):
-        key = ctx.triggered_id["key"]
-        control = next((c for c in package_controls(package, scenario) if c.key == key), None)
-        if control is None:
-            return no_update, no_update
-        if ctx.triggered_id["type"] == "slider":
-            return _text(value_of_slider(control, position)), no_update
-        try:
-            value = control.parse(text)
-        except ValueError:
-            return no_update, no_update
-        low, high = slider_range(control)
-        return no_update, min(max(slider_of(control, value), low), high)
+    # Slider and text field follow each other in the browser (no server round trip before the run):
+    # the slider moves log10 of the value for a positive parameter ("log"), the value itself otherwise.
+    app.clientside_callback(
+        """
+        function (text, position, scale, low, high) {
+            const triggered = dash_clientside.callback_context.triggered.map(t => t.prop_id).join();
+            const nothing = dash_clientside.no_update;
+            if (triggered.includes('"slider"')) {
+                const value = scale === "log" ? Math.pow(10, position) : position;
+                return [String(Number(value.toPrecision(4))), nothing];
+            }
+            const value = Number(String(text).trim());
+            if (!Number.isFinite(value) || (scale === "log" && value <= 0)) { return [nothing, nothing]; }
+            const moved = scale === "log" ? Math.log10(value) : value;
+            return [nothing, Math.min(Math.max(moved, low), high)];
+        }
+        """,
+        Output({"type": "real", "key": MATCH}, "value"), Output({"type": "slider", "key": MATCH}, "value"),
+        Input({"type": "real", "key": MATCH}, "value"), Input({"type": "slider", "key": MATCH}, "value"),
+        State({"type": "slider", "key": MATCH}, "className"), State({"type": "slider", "key": MATCH}, "min"),
+        State({"type": "slider", "key": MATCH}, "max"), prevent_initial_call=True)
 
     @app.callback(
         Output("graph", "figure"), Output("metrics", "children"), Output("status", "children"),
@@ -550,15 +577,12 @@ def create_app(packages: list[Path]):
         if not keys:
             return True, "choose the plant parameters to perturb"
         try:
-            draws = int(draws)
-            fraction = float(percent) / 100.0
-            if not (1 <= draws <= 1000):
-                raise ValueError(f"draws N = {draws}: allowed 1 … 1000")
-            if not 0.0 < fraction < 1.0:
-                raise ValueError(f"P = {percent} %: allowed 0 < P < 100")
-            nominal = {k: float(state.last["values"][k]) for k in keys}
-        except (TypeError, ValueError) as error:
-            return True, str(error)
+            draws = band_setting("draws N", draws, int, 1, 1000)
+            fraction = band_setting("P [%]", percent, float, 0.0, 100.0, open_ends=True) / 100.0
+            seed = band_setting("seed", seed, int, 0, 2 ** 63 - 1)
+        except ValueError as error:
+            return True, f"refused: {error}"
+        nominal = {k: float(state.last["values"][k]) for k in keys}
         last = state.last
         base = {k: v for k, v in last["parameters"].items() if k not in nominal}
         entry = open_system(last["package"], last["scenario"])
@@ -567,7 +591,7 @@ def create_app(packages: list[Path]):
         def work():
             try:
                 state.band = run_band(entry.system, entry.lock, base, nominal, fraction, draws, last["step"],
-                                      last["stop"], seed=int(seed or 0), bound=BAND_BOUND,
+                                      last["stop"], seed=seed, bound=BAND_BOUND,
                                       on_done=lambda n: setattr(state, "band_progress", (n, draws)))
                 state.band_nominal = last["traces"]
             except Exception as error:  # the page reports it; the server keeps serving

@@ -34,7 +34,7 @@ __all__ = ["Tunable", "Control", "LoadedSystem", "open_system", "controls_of", "
            "TRACE_BUCKETS"]
 
 #: Buckets of the min/max decimation: a trace sent to the browser has at most twice as many points.
-TRACE_BUCKETS = 2000
+TRACE_BUCKETS = 1000
 
 
 @dataclass(frozen=True)
