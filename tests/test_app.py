@@ -27,7 +27,8 @@ def test_decimation_keeps_every_bucket_extremum_in_time_order():
     assert len(t) <= 2000
     assert np.all(np.diff(t) >= 0)
     assert v.max() == values.max() == 50.0 and v.min() == values.min() == -40.0
-    edges = np.linspace(0, len(values), 1001).astype(int)
+    width = len(values) // 1000
+    edges = [*range(0, 1000 * width, width), len(values)]
     for b in (0, 123, 999):
         chunk = values[edges[b]:edges[b + 1]]
         inside = (t >= time[edges[b]]) & (t <= time[edges[b + 1] - 1])
@@ -37,10 +38,10 @@ def test_decimation_keeps_every_bucket_extremum_in_time_order():
 def test_decimation_leaves_short_traces_alone_and_survives_nan():
     time = np.arange(10.0)
     assert np.array_equal(decimate_min_max(time, time ** 2, buckets=100)[1], time ** 2)
-    values = np.arange(1000.0)
+    values = np.arange(1005.0)
     values[500:510] = np.nan
-    t, v = decimate_min_max(np.arange(1000.0), values, buckets=100)
-    assert len(t) == 200 and np.nanmax(v) == 999.0
+    t, v = decimate_min_max(np.arange(1005.0), values, buckets=100)
+    assert len(t) == 200 and np.nanmax(v) == 1004.0 and np.isnan(v).any()
 
 
 def test_a_value_outside_its_range_is_refused_with_the_range():

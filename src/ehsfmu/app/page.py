@@ -13,6 +13,7 @@ failure shows its message and time with the rows up to it drawn.
 """
 from __future__ import annotations
 
+import base64
 import math
 import threading
 import time
@@ -34,13 +35,6 @@ MAX_SESSIONS = 32
 #: Signals drawn, by panel: (column, label, line style).
 PIN_COLOURS = ("#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
 BAND_BOUND = 2.0
-
-
-def _LINE(**kwargs):
-    """A line trace. SVG, not WebGL: a few thousand points draw as fast, and headless browsers have no GPU."""
-    import plotly.graph_objects as go
-
-    return go.Scatter(mode="lines", **kwargs)
 
 
 @dataclass
@@ -215,46 +209,57 @@ def has_paper_plant(package: str) -> bool:
     return sources.get("plant") == "EHSPlant" and {"controller", "reference", "disturbance"} <= set(sources)
 
 
-def figure(traces: dict, pins: list, show_estimate: bool, continuous: dict | None, failure_time=None):
-    """The three panels: force (F, F_ref, F̂), error e, voltage Vin; pins faded; continuous dashed."""
-    from plotly.subplots import make_subplots
+#: The three panels: y axis name, vertical domain, title.
+PANELS = (("y", (0.70, 1.0), "force [N]"), ("y2", (0.36, 0.66), "e = F_ref − F [N]"), ("y3", (0.0, 0.32), "Vin [V]"))
 
-    fig = make_subplots(rows=3, cols=1, shared_xaxes=True, vertical_spacing=0.04)
+
+def _line(x, y, name, axis="y", **style) -> dict:
+    """A line trace as plain JSON, the samples as base64 typed arrays.
+
+    The figure is built as a dict, not through plotly's validating objects: same JSON, a
+    fraction of the server time. SVG, not WebGL: a few thousand points draw as fast, and
+    headless browsers have no GPU.
+    """
+    return {"type": "scatter", "mode": "lines", "x": _typed_array(x), "y": _typed_array(y), "name": name,
+            "xaxis": "x", "yaxis": axis, **style}
+
+
+def _typed_array(values) -> dict:
+    data = np.ascontiguousarray(values, dtype=np.float32)
+    return {"dtype": "f4", "bdata": base64.b64encode(data.tobytes()).decode("ascii")}
+
+
+def figure(traces: dict, pins: list, show_estimate: bool, continuous: dict | None, failure_time=None) -> dict:
+    """The three panels: force (F, F_ref, F̂), error e, voltage Vin; pins faded; continuous dashed."""
+    data = []
     for index, pin in enumerate(pins):
         colour = PIN_COLOURS[index % len(PIN_COLOURS)]
-        for panel, name in ((1, "F"), (2, "e"), (3, "Vin")):
+        for axis, name in (("y", "F"), ("y2", "e"), ("y3", "Vin")):
             if name in pin["traces"]:
-                x, y = pin["traces"][name]
-                fig.add_trace(_LINE(x=x, y=y, name=f"pin {index + 1}: {pin['label']}", opacity=0.35,
-                                           line=dict(color=colour, width=1), legendgroup=f"pin{index}",
-                                           showlegend=panel == 1), row=panel, col=1)
+                data.append(_line(*pin["traces"][name], f"pin {index + 1}: {pin['label']}", axis, opacity=0.35,
+                                  line={"color": colour, "width": 1}, legendgroup=f"pin{index}",
+                                  showlegend=axis == "y"))
     if "F_ref" in traces:
-        x, y = traces["F_ref"]
-        fig.add_trace(_LINE(x=x, y=y, name="F_ref", line=dict(color="black", dash="dash", width=1)),
-                      row=1, col=1)
-    for panel, name, colour in ((1, "F", "#d62728"), (2, "e", "#d62728"), (3, "Vin", "#ff7f0e")):
+        data.append(_line(*traces["F_ref"], "F_ref", line={"color": "black", "dash": "dash", "width": 1}))
+    for axis, name, colour in (("y", "F", "#d62728"), ("y2", "e", "#d62728"), ("y3", "Vin", "#ff7f0e")):
         if name in traces:
-            x, y = traces[name]
-            fig.add_trace(_LINE(x=x, y=y, name=name, line=dict(color=colour, width=1.5)), row=panel, col=1)
+            data.append(_line(*traces[name], name, axis, line={"color": colour, "width": 1.5}))
     if show_estimate and "Fhat" in traces:
-        x, y = traces["Fhat"]
-        fig.add_trace(_LINE(x=x, y=y, name="F̂ (observer)", line=dict(color="#1f77b4", width=1,
-                                                                            dash="dot")), row=1, col=1)
+        data.append(_line(*traces["Fhat"], "F̂ (observer)", line={"color": "#1f77b4", "width": 1, "dash": "dot"}))
     if continuous:
-        for panel, name in ((1, "F"), (2, "e")):
-            x, y = continuous[name]
-            fig.add_trace(_LINE(x=x, y=y, name=f"{name} continuous", line=dict(color="#7f7f7f", width=1,
-                                                                                        dash="dashdot")),
-                          row=panel, col=1)
+        for axis, name in (("y", "F"), ("y2", "e")):
+            data.append(_line(*continuous[name], f"{name} continuous", axis,
+                              line={"color": "#7f7f7f", "width": 1, "dash": "dashdot"}))
+    layout = {"height": 640, "margin": {"l": 60, "r": 10, "t": 20, "b": 40}, "uirevision": "keep",
+              "plot_bgcolor": "white", "legend": {"orientation": "h", "y": 1.06, "x": 0},
+              "xaxis": {"anchor": "y3", "title": {"text": "t [s]"}, "gridcolor": "#eee"}}
+    for axis, domain, title in PANELS:
+        layout["yaxis" + axis[1:]] = {"domain": list(domain), "anchor": "x", "title": {"text": title}, "gridcolor": "#eee",
+                                       "zerolinecolor": "#ccc"}
     if failure_time is not None:
-        fig.add_vline(x=failure_time, line=dict(color="red", dash="dot"))
-    fig.update_yaxes(title_text="force [N]", row=1, col=1)
-    fig.update_yaxes(title_text="e = F_ref − F [N]", row=2, col=1)
-    fig.update_yaxes(title_text="Vin [V]", row=3, col=1)
-    fig.update_xaxes(title_text="t [s]", row=3, col=1)
-    fig.update_layout(height=640, margin=dict(l=60, r=10, t=20, b=40), uirevision="keep",
-                      legend=dict(orientation="h", y=1.04, x=0), template="plotly_white")
-    return fig
+        layout["shapes"] = [{"type": "line", "xref": "x", "yref": "paper", "x0": failure_time, "x1": failure_time,
+                             "y0": 0, "y1": 1, "line": {"color": "red", "dash": "dot"}}]
+    return {"data": data, "layout": layout}
 
 
 def band_setting(name: str, text, kind, low, high, open_ends: bool = False):
@@ -281,7 +286,7 @@ def band_figure(band: BandResult, nominal: dict | None):
                              fillcolor="rgba(31,119,180,0.3)", line=dict(color="#1f77b4", width=0.5)))
     if nominal is not None and "e" in nominal:
         x, y = nominal["e"]
-        fig.add_trace(_LINE(x=x, y=y, name="e, nominal", line=dict(color="#d62728", width=1)))
+        fig.add_trace(go.Scatter(x=x, y=y, mode="lines", name="e, nominal", line=dict(color="#d62728", width=1)))
     for bound in (band.bound, -band.bound):
         fig.add_hline(y=bound, line=dict(color="gray", dash="dot"))
     fig.update_layout(height=320, margin=dict(l=60, r=10, t=20, b=40), template="plotly_white",

@@ -252,28 +252,23 @@ def controls_of(ssp_path, tunables) -> list[Control]:
 
 
 def decimate_min_max(time: np.ndarray, values: np.ndarray, buckets: int = TRACE_BUCKETS):
-    """``(time, values)`` reduced to each bucket's minimum and maximum in time order (module docstring)."""
+    """``(time, values)`` reduced to each bucket's minimum and maximum in time order (module docstring).
+
+    Buckets hold ``n // buckets`` samples each, the last one also the remainder; a bucket
+    whose samples include NaN gives the NaN (a gap in the drawn line).
+    """
+    time, values = np.asarray(time), np.asarray(values)
     n = len(values)
     if n <= 2 * buckets:
-        return np.asarray(time), np.asarray(values)
-    edges = np.linspace(0, n, buckets + 1).astype(np.int64)
-    starts = edges[:-1]
-    lows = np.minimum.reduceat(values, starts)
-    highs = np.maximum.reduceat(values, starts)
-    # index of the first minimum / maximum inside each bucket
-    bucket_of = np.repeat(np.arange(buckets), np.diff(edges))
-    is_low = values == lows[bucket_of]
-    is_high = values == highs[bucket_of]
-    # a bucket whose extremum is NaN matches nothing: its first sample stands in
-    low_index = np.where((index := _first_per_bucket(is_low, bucket_of, buckets)) < 0, starts, index)
-    high_index = np.where((index := _first_per_bucket(is_high, bucket_of, buckets)) < 0, starts, index)
+        return time, values
+    width = n // buckets
+    grid = values[:width * buckets].reshape(buckets, width)
+    offsets = np.arange(buckets) * width
+    low_index = offsets + np.argmin(grid, axis=1)
+    high_index = offsets + np.argmax(grid, axis=1)
+    if n > width * buckets:  # the remainder joins the last bucket
+        last = np.arange((buckets - 1) * width, n)
+        low_index[-1] = last[np.argmin(values[last])]
+        high_index[-1] = last[np.argmax(values[last])]
     picked = np.sort(np.stack([low_index, high_index], axis=1), axis=1).ravel()
-    return np.asarray(time)[picked], np.asarray(values)[picked]
-
-
-def _first_per_bucket(mask: np.ndarray, bucket_of: np.ndarray, buckets: int) -> np.ndarray:
-    indices = np.flatnonzero(mask)
-    first = np.full(buckets, -1, dtype=np.int64)
-    # reversed assignment: the first index of each bucket is written last and wins
-    first[bucket_of[indices[::-1]]] = indices[::-1]
-    return first
+    return time[picked], values[picked]
