@@ -191,8 +191,11 @@ def test_pins_and_the_band(browser, root):
     share = wait_for(lambda: text_of(browser, "band-share"), timeout=120, what="the band")
     assert re.search(r"\d+ of 10 draws within ±2 N .*share \d+ %", share)
     assert browser.execute_script("return document.querySelector('#band-graph .js-plotly-plot').data.length") >= 2
+    browser.set_window_size(1500, 1500)  # tall enough for the band under the plot
     browser.execute_script("window.scrollTo(0, 0)")
+    time.sleep(0.5)
     browser.save_screenshot(str(root / "docs" / "tuning-page.png"))
+    browser.set_window_size(1500, 1100)
     browser.find_element(By.ID, "clear-pins").click()
     wait_for(lambda: not any(n.startswith("pin") for n in trace_names(browser)), what="the pins to go")
 

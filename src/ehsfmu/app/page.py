@@ -132,7 +132,8 @@ def overrides(controls: list[Control], values: dict) -> dict:
 
 def run_once(package: str, scenario: str | None, parameters: dict, step: float, stop: float) -> dict:
     """One run with its metrics and timings; a failure gives the rows up to it and its message."""
-    from ..cosim.master import CoSimulationError
+    from ..cosim.master import CoSimulationError, ParameterError
+    from ..cosim.results import structured
     from ..studies.metrics import MetricsSink
 
     entry = open_system(package, scenario)
@@ -143,8 +144,12 @@ def run_once(package: str, scenario: str | None, parameters: dict, step: float, 
     with entry.lock:
         try:
             result = entry.system.run(parameters=parameters, step=step, stop=stop, sinks=sinks)
-        except CoSimulationError as error:
-            result, failure = error.result, (str(error), error.time)
+        except CoSimulationError as error:  # also a value an FMU refused at initialization
+            result, failure = error.result, (str(error), error.time if error.time is not None else 0.0)
+        except ParameterError as error:  # refused before any FMU call
+            result, failure = None, (str(error), 0.0)
+    if result is None:
+        result = structured(np.zeros((0, len(entry.system.columns) + 1)), ["time", *entry.system.columns])
     elapsed = time.perf_counter() - started
     summary = None
     if sinks and failure is None:
@@ -350,7 +355,9 @@ body { font-family: sans-serif; margin: 0; }
 .metrics { font-family: monospace; }
 .timing { color: #777; font-size: 80%; }
 .row { display: flex; gap: 1.5em; margin-bottom: 0.3em; }
-.row label { display: flex; gap: 0.4em; align-items: center; }
+.row label { display: flex; gap: 0.4em; align-items: center; white-space: nowrap; }
+.row input { width: 5em; }
+.top input { width: 6em; }
 .section { border-top: 1px solid #ddd; margin-top: 0.5em; padding-top: 0.5em; }
 """
 

@@ -128,7 +128,7 @@ def _system_class():
     return PreparedSystem
 
 
-_systems: dict[tuple, object] = {}
+_systems: dict[tuple, "_Entry"] = {}
 _systems_lock = threading.Lock()
 
 
@@ -141,14 +141,22 @@ class _Entry:
 def open_system(ssp_path, scenario: str | None = None) -> _Entry:
     """The loaded system of a package and scenario in this process (loaded on first use).
 
-    Returns an entry with ``system`` and the ``lock`` that serializes its runs.
+    Returns an entry with ``system`` and the ``lock`` that serializes its runs. The scenarios
+    of one package share its loaded FMUs (and the lock) where the system offers that.
     """
-    key = (str(Path(ssp_path).resolve()), scenario, os.getpid())
+    path = str(Path(ssp_path).resolve())
     with _systems_lock:
-        entry = _systems.get(key)
-        if entry is None:
-            entry = _systems[key] = _Entry(_system_class()(Path(ssp_path), scenario=scenario))
-        return entry
+        base = _systems.get((path, None, os.getpid()))
+        if base is None:
+            base = _systems[(path, None, os.getpid())] = _Entry(_system_class()(Path(path), scenario=None))
+        if scenario is None or scenario == base.system.system.scenario:
+            return base
+        key = (path, scenario, os.getpid())
+        if key not in _systems:
+            view = (base.system.scenario(scenario) if hasattr(base.system, "scenario")
+                    else LoadedSystem(Path(path), scenario=scenario))
+            _systems[key] = _Entry(view, base.lock)
+        return _systems[key]
 
 
 @dataclass(frozen=True)
@@ -238,6 +246,8 @@ def controls_of(ssp_path, tunables) -> list[Control]:
     ranges = _dataclass_ranges(ssp_path)
     controls = []
     for t in tunables:
+        if getattr(t, "causality", "parameter") != "parameter":  # inputs are driven by their connections
+            continue
         meta = ranges.get(t.key, {})
         low, high = t.min, t.max
         low_open = False
