@@ -190,3 +190,50 @@ def test_exported_package_repeats_the_run(native_ssp, loaded, tmp_path, capsys):
         tuned_package(copy, "mytune", "mytune", {}, 1e-4, 10.0)
     names = zipfile.ZipFile(copy).namelist()
     assert "resources/mytune/HOSMC.ssv" in names and "resources/mytune/PI.ssv" in names
+
+
+def test_a_run_exported_as_csv_is_the_text_simulate_writes(native_ssp, loaded, tmp_path):
+    from ehsfmu.app.export import run_bytes
+    from ehsfmu.cosim.results import write_csv
+
+    result = loaded.system.run(parameters={"controller.eps": 0.02}, step=1e-4, stop=0.05)
+    write_csv(result, tmp_path / "run.csv")
+    assert run_bytes(result, ".csv") == (tmp_path / "run.csv").read_bytes()
+    assert run_bytes(result[:0], ".csv").decode().strip() == ",".join(result.dtype.names)
+
+
+def test_a_run_exported_as_parquet_reads_back_bit_for_bit_or_names_the_extra(native_ssp, loaded, monkeypatch):
+    import sys
+
+    from ehsfmu.app.export import run_bytes
+
+    result = loaded.system.run(parameters={}, step=1e-4, stop=0.02)
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        pq = None
+    if pq is not None:
+        table = pq.read_table(io.BytesIO(run_bytes(result, ".parquet")))
+        assert table.column_names == list(result.dtype.names)
+        for name in result.dtype.names:
+            assert np.array_equal(table.column(name).to_numpy(), result[name])
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # as on a machine without the parquet extra
+    with pytest.raises(ValueError, match=r"Parquet output needs pyarrow \(pip install 'ehsfmu\[parquet\]'\)"):
+        run_bytes(result, ".parquet")
+
+
+def test_the_continuous_overlay_is_the_continuous_truth_of_the_pages_values(native_ssp):
+    from ehsfmu.app.page import continuous_traces
+    from ehsfmu.studies.continuous import simulate_closed_loop
+    from ehsfmu.studies.scenarios import scenario_parameters
+
+    values = {"controller.eps": 0.03, "controller.Gamma": 300.0}
+    t, e = continuous_traces(str(native_ssp), None, values, 3.0)["e"]
+    plant, controller, reference, _ = scenario_parameters(native_ssp, None, values)
+    assert (controller.eps, controller.Gamma) == (0.03, 300.0)
+    truth = simulate_closed_loop(plant, controller, reference, stop_time=3.0, output_step=1e-3)
+    expected_t, expected_e = decimate_min_max(truth.time, truth.error)
+    assert np.array_equal(t, expected_t)
+    np.testing.assert_allclose(e, expected_e, rtol=0, atol=1e-6 * np.abs(expected_e).max())
+    other = continuous_traces(str(native_ssp), None, {"controller.eps": 0.005}, 3.0)["e"][1]
+    assert np.abs(other - e).max() > 1e-3 * np.abs(e).max()  # the page's values reach the solve

@@ -31,6 +31,9 @@ P = ctypes.POINTER
 MESSAGE_SIZE = 1024
 
 #: Loops with a compiled form: (controller, plant, disturbance) and a name.
+#: Sign switching chatters from about 0.015 s on, where an explicit solver's steps shrink to
+#: nothing (scipy needs minutes for 0.03 s): its states come from the smooth law's trajectory
+#: (the switching term sees both signs of s there) and its solves are compared before 0.015 s.
 LOOPS = {
     "HOSMC, observer (8)": (ControllerParameters(), PlantParameters(), None),
     "HOSMC, observer (34), uncertain": (ControllerParameters(observer=1), PlantParameters(), DisturbanceParameters()),
@@ -74,7 +77,8 @@ def _c_rhs(library, t, state, plant, controller, disturbance):
 
 def _trajectory_states(controller, plant, disturbance, rng):
     """States on the reference trajectory of the loop (0-0.3 s), each also perturbed by a few per cent."""
-    solution = simulate_closed_loop(plant, controller, stop_time=0.3, output_step=0.01,
+    smooth = replace(controller, switching=0) if isinstance(controller, ControllerParameters) else controller
+    solution = simulate_closed_loop(plant, smooth, stop_time=0.3, output_step=0.01,
                                     disturbance=(lambda t: disturbance_signal(t, disturbance)) if disturbance else None)
     model = kind_of_parameters(controller).model(controller)
     _, initial = closed_loop_rhs(plant, controller, ReferenceParameters(), model=model)
@@ -129,7 +133,8 @@ def test_c_initial_state_and_output_rows_are_the_python_loop(loop_library, name)
     assert count.value == len(initial)
     assert _bits(state[:count.value]) == _bits(initial)
 
-    for t, values in zip(*_trajectory_states(controller, plant, disturbance, np.random.default_rng(5))):
+    # states of the loop as given (the offsets above drive PIOBC into the chamber singularity)
+    for t, values in zip(*_trajectory_states(*LOOPS[name], np.random.default_rng(5))):
         row = (D * compiled.COLUMNS)()
         assert loop_library.closed_loop_output(t, (D * len(values))(*values), to_ctypes(plant),
                                                compiled.controller_argument(controller),
@@ -170,7 +175,7 @@ def _relative_difference(a, b) -> float:
 @pytest.mark.parametrize("name", LOOPS)
 def test_compiled_solve_matches_the_scipy_reference_to_the_solver_tolerance(loop_library, name):
     controller, plant, disturbance = LOOPS[name]
-    settings = dict(stop_time=0.4, output_step=1e-3)
+    settings = dict(stop_time=0.012 if "sign switching" in name else 0.4, output_step=1e-3)
     solved = compiled.compiled_closed_loop(plant, controller, None, disturbance, **settings)
     reference = simulate_closed_loop(plant, controller, None, disturbance=(
         (lambda t: disturbance_signal(t, disturbance)) if disturbance else None), **settings)

@@ -19,10 +19,10 @@ from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
-from ..cosim.results import write_csv
+from ..cosim.results import file_sink
 from ..cosim.ssp import SspError, read_ssp
 
-__all__ = ["SCENARIO_NAME", "csv_bytes", "ssv_text", "tuned_package"]
+__all__ = ["SCENARIO_NAME", "csv_bytes", "run_bytes", "ssv_text", "tuned_package"]
 
 #: A scenario name: a folder name any tool accepts.
 SCENARIO_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
@@ -31,12 +31,27 @@ _SSV_TYPES = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": 
               "Enumeration": "Integer", "Boolean": "Boolean"}
 
 
+def run_bytes(result: np.ndarray, suffix: str = ".csv") -> bytes:
+    """The rows of a run as a file's bytes, CSV or (``suffix`` ``.parquet``) Parquet.
+
+    Columns ``time,component.connector,...`` at full precision, as ``ehsfmu simulate --output``
+    writes them; Parquet needs pyarrow (``ValueError`` naming the extra without it).
+    """
+    with tempfile.TemporaryDirectory(prefix="ehsfmu_app_") as folder:
+        path = Path(folder) / f"run{suffix}"
+        sink = file_sink(path)
+        names = list(result.dtype.names)
+        sink.open(names)
+        plain = (result.view(np.float64).reshape(len(result), len(names)) if len(result)
+                 else np.zeros((0, len(names))))
+        sink.consume(np.arange(len(result)), plain)
+        sink.close()
+        return path.read_bytes()
+
+
 def csv_bytes(result: np.ndarray) -> bytes:
     """The rows of a run as CSV (header ``time,component.connector,...``, full precision)."""
-    with tempfile.TemporaryDirectory(prefix="ehsfmu_app_") as folder:
-        path = Path(folder) / "run.csv"
-        write_csv(result, path)
-        return path.read_bytes()
+    return run_bytes(result, ".csv")
 
 
 def _literal(kind: str, value) -> str:

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .band import BandResult, run_band
-from .export import csv_bytes, ssv_text, tuned_package
+from .export import run_bytes, ssv_text, tuned_package
 from .session import Control, controls_of, decimate_min_max, open_system
 
 __all__ = ["create_app", "Session"]
@@ -192,14 +192,15 @@ def metrics_text(summary) -> str:
 
 
 def continuous_traces(package: str, scenario: str | None, parameters: dict, stop: float) -> dict:
-    """The continuous closed loop of the paper's plant with these values (F and e), decimated."""
-    from ..models.disturbance import disturbance_signal
-    from ..studies.continuous import simulate_closed_loop
+    """The continuous closed loop of the paper's plant with these values (F and e), decimated.
+
+    Solved in compiled code where the loop has a compiled form (the scipy reference otherwise).
+    """
+    from ..studies.continuous_compiled import solve_closed_loop
     from ..studies.scenarios import scenario_parameters
 
     plant, controller, reference, disturbance = scenario_parameters(package, scenario, parameters)
-    solution = simulate_closed_loop(plant, controller, reference, stop_time=stop, output_step=1e-3,
-                                    disturbance=lambda t: disturbance_signal(t, disturbance))
+    solution = solve_closed_loop(plant, controller, reference, disturbance, stop_time=stop, output_step=1e-3)
     return {"F": decimate_min_max(solution.time, solution.x[:, 0]),
             "e": decimate_min_max(solution.time, solution.error)}
 
@@ -430,6 +431,7 @@ def create_app(packages: list[Path]):
                     html.Div([
                         html.H4("Export"),
                         html.Button("Run as CSV", id="export-csv"),
+                        html.Button("Run as Parquet", id="export-parquet"),
                         html.Button("Parameters as SSV", id="export-ssv"),
                         html.Label(" scenario name "), dcc.Input(id="export-name", type="text", value="tuned",
                                                                  size="12"),
@@ -637,9 +639,10 @@ def create_app(packages: list[Path]):
                 {"display": "block"}, True)
 
     @app.callback(Output("download", "data"), Output("export-refusal", "children"),
-                  Input("export-csv", "n_clicks"), Input("export-ssv", "n_clicks"), Input("export-ssp", "n_clicks"),
-                  State("export-name", "value"), State("session", "data"), prevent_initial_call=True)
-    def export(_csv, _ssv, _ssp, name, sid):
+                  Input("export-csv", "n_clicks"), Input("export-parquet", "n_clicks"), Input("export-ssv", "n_clicks"),
+                  Input("export-ssp", "n_clicks"), State("export-name", "value"), State("session", "data"),
+                  prevent_initial_call=True)
+    def export(_csv, _parquet, _ssv, _ssp, name, sid):
         from ..cosim.ssp import SspError
 
         state = session(sid)
@@ -647,8 +650,13 @@ def create_app(packages: list[Path]):
         if last is None:
             return no_update, "nothing to export yet: no run"
         stem = Path(last["package"]).stem
-        if ctx.triggered_id == "export-csv":
-            return dcc.send_bytes(csv_bytes(last["result"]), f"{stem}_{last['scenario']}.csv"), ""
+        if ctx.triggered_id in ("export-csv", "export-parquet"):
+            suffix = ".csv" if ctx.triggered_id == "export-csv" else ".parquet"
+            try:
+                data = run_bytes(last["result"], suffix)
+            except ValueError as error:  # Parquet without pyarrow
+                return no_update, str(error)
+            return dcc.send_bytes(data, f"{stem}_{last['scenario']}{suffix}"), ""
         types = {c.key: c.type for c in last["controls"]}
         changed = {k: (types[k], v) for k, v in last["parameters"].items()}
         if ctx.triggered_id == "export-ssv":

@@ -26,106 +26,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cosim.master import CoSimulation
+from ..cosim.prepared import PreparedSystem
 from ..cosim.ssp import read_ssp
 from ..models.interfaces import INTERFACES
 
-__all__ = ["Tunable", "Control", "LoadedSystem", "open_system", "controls_of", "decimate_min_max",
+__all__ = ["Control", "open_system", "controls_of", "decimate_min_max",
            "TRACE_BUCKETS"]
 
 #: Buckets of the min/max decimation: a trace sent to the browser has at most twice as many points.
 TRACE_BUCKETS = 1000
-
-
-@dataclass(frozen=True)
-class Tunable:
-    """A parameter of one component as its model description declares it, and its value in the scenario."""
-
-    component: str
-    name: str
-    type: str
-    unit: str
-    description: str
-    start: object
-    min: float | None
-    max: float | None
-    value: object
-
-    @property
-    def key(self) -> str:
-        return f"{self.component}.{self.name}"
-
-
-class LoadedSystem:
-    """A package read once, its FMUs extracted and loaded, ready for many runs.
-
-    Same call shape as :class:`ehsfmu.cosim.prepared.PreparedSystem`; used where that
-    is not available.
-    """
-
-    def __init__(self, ssp_path, scenario: str | None = None):
-        self._cosim = CoSimulation(ssp_path, scenario)
-        self.system = self._cosim.system
-        self._defaults = {name: dict(values) for name, values in self._cosim._assignments.items()}
-
-    @property
-    def columns(self) -> list[str]:
-        return self._cosim.columns
-
-    @property
-    def tunables(self) -> list[Tunable]:
-        rows = []
-        for component in self.system.components:
-            variables = self._cosim._model_descriptions[component.name][2]
-            bound = self._defaults[component.name]
-            for variable in variables.values():
-                if variable.causality != "parameter":
-                    continue
-                start = _typed(variable.type, variable.start)
-                value = bound[variable.name][1] if variable.name in bound else start
-                rows.append(Tunable(component.name, variable.name, variable.type, variable.unit or "",
-                                    variable.description or "", start, _number(variable.min),
-                                    _number(variable.max), value))
-        return rows
-
-    def run(self, parameters: dict | None = None, step: float | None = None, stop: float | None = None,
-            output_interval: float | None = None, sinks=()) -> np.ndarray:
-        """Co-simulate with ``parameters`` over the scenario's values (see :meth:`CoSimulation.run`)."""
-        self._cosim.parameters = dict(parameters or {})
-        self._cosim._check_parameters()
-        return self._cosim.run(step=step, stop=stop, output_interval=output_interval, sinks=sinks)
-
-    def close(self) -> None:
-        self._cosim.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-
-def _typed(kind: str, text):
-    if text is None:
-        return None
-    if kind == "Real":
-        return float(text)
-    if kind == "Boolean":
-        return str(text).strip().lower() in ("1", "true")
-    return int(text)
-
-
-def _number(text) -> float | None:
-    return None if text is None else float(text)
-
-
-def _system_class():
-    """The project's prepared system where it exists, else :class:`LoadedSystem`."""
-    try:
-        from ..cosim.prepared import PreparedSystem
-    except ImportError:
-        return LoadedSystem
-    return PreparedSystem
 
 
 _systems: dict[tuple, "_Entry"] = {}
@@ -142,20 +51,19 @@ def open_system(ssp_path, scenario: str | None = None) -> _Entry:
     """The loaded system of a package and scenario in this process (loaded on first use).
 
     Returns an entry with ``system`` and the ``lock`` that serializes its runs. The scenarios
-    of one package share its loaded FMUs (and the lock) where the system offers that.
+    of one package share its loaded FMUs (and the lock): a scenario is a view of the package's
+    :class:`~ehsfmu.cosim.prepared.PreparedSystem`.
     """
     path = str(Path(ssp_path).resolve())
     with _systems_lock:
         base = _systems.get((path, None, os.getpid()))
         if base is None:
-            base = _systems[(path, None, os.getpid())] = _Entry(_system_class()(Path(path), scenario=None))
+            base = _systems[(path, None, os.getpid())] = _Entry(PreparedSystem(Path(path), scenario=None))
         if scenario is None or scenario == base.system.system.scenario:
             return base
         key = (path, scenario, os.getpid())
         if key not in _systems:
-            view = (base.system.scenario(scenario) if hasattr(base.system, "scenario")
-                    else LoadedSystem(Path(path), scenario=scenario))
-            _systems[key] = _Entry(view, base.lock)
+            _systems[key] = _Entry(base.system.scenario(scenario), base.lock)
         return _systems[key]
 
 
@@ -246,7 +154,7 @@ def controls_of(ssp_path, tunables) -> list[Control]:
     ranges = _dataclass_ranges(ssp_path)
     controls = []
     for t in tunables:
-        if getattr(t, "causality", "parameter") != "parameter":  # inputs are driven by their connections
+        if t.causality != "parameter":  # inputs are driven by their connections
             continue
         meta = ranges.get(t.key, {})
         low, high = t.min, t.max
