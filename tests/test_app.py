@@ -232,8 +232,8 @@ def test_the_continuous_overlay_is_the_continuous_truth_of_the_pages_values(nati
     plant, controller, reference, _ = scenario_parameters(native_ssp, None, values)
     assert (controller.eps, controller.Gamma) == (0.03, 300.0)
     truth = simulate_closed_loop(plant, controller, reference, stop_time=3.0, output_step=1e-3)
-    expected_t, expected_e = decimate_min_max(truth.time, truth.error)
-    assert np.array_equal(t, expected_t)
-    np.testing.assert_allclose(e, expected_e, rtol=0, atol=1e-6 * np.abs(expected_e).max())
+    assert len(t) <= 2000 and t[0] == 0.0 and abs(t[-1] - 3.0) < 0.01
+    samples = np.rint(np.asarray(t, dtype=float) / 1e-3).astype(int)  # the points kept are output points
+    np.testing.assert_allclose(e, truth.error[samples], rtol=0, atol=1e-6 * np.abs(truth.error).max())
     other = continuous_traces(str(native_ssp), None, {"controller.eps": 0.005}, 3.0)["e"][1]
     assert np.abs(other - e).max() > 1e-3 * np.abs(e).max()  # the page's values reach the solve

@@ -39,7 +39,7 @@ def test_every_ssd_and_ssv_validates_against_the_ssp_1_0_schemas(root):
     ssd_schema = _schema("SystemStructureDescription.xsd")
     ssv_schema = _schema("SystemStructureParameterValues.xsd")
     documents = sorted((root / "ssp").glob("*.ssd")) + sorted((root / "ssp").glob("*/*.ssv"))
-    assert len(documents) == 6 + 4 * 7
+    assert len(documents) == 6 + 4 * 9  # six SSDs; per scenario seven sets and the two HF controller sets
     for path in documents:
         schema = ssd_schema if path.suffix == ".ssd" else ssv_schema
         document = etree.parse(str(path))

@@ -163,14 +163,23 @@ def _results(run) -> dict:
     return rows
 
 
-@pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
-def loop(request, built, hosts, tmp_path_factory):
-    """``(version, package, unpacked folder, Linux results)`` of the fig3 loop."""
-    version = request.param
+def _loop(version, built, hosts, tmp_path_factory):
     folder = tmp_path_factory.mktemp(f"loop_fmi{version}")
     package = _unpacked_package(built, version, folder)
     linux = _results(_run_host(hosts, HOST.name, _plan(package, folder, version, HOST.name)))
     return version, package, folder, linux
+
+
+@pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
+def loop(request, built, hosts, tmp_path_factory):
+    """``(version, package, unpacked folder, Linux results)`` of the fig3 loop."""
+    return _loop(request.param, built, hosts, tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def fmi3_loop(built, hosts, tmp_path_factory):
+    """The same for FMI 3.0 alone (``buildDescription.xml`` is FMI 3.0's)."""
+    return _loop(3, built, hosts, tmp_path_factory)
 
 
 # --- what every FMU carries ------------------------------------------------------------------
@@ -311,12 +320,22 @@ def test_the_cross_platform_binaries_run_fig3_bit_for_bit_as_on_linux(loop, host
 
 
 @pytest.mark.parametrize("platform", CROSS)
-def test_the_realistic_actuators_loop_runs_bit_for_bit_as_on_linux(built, hosts, tmp_path, platform):
-    """The HF plant calls tanh (Coulomb friction), the one libm function the Windows DLL takes from msvcrt.dll."""
+def test_the_realistic_actuators_loop_runs_as_on_linux_to_the_last_bits_of_tanh(built, hosts, tmp_path, platform):
+    """The HF plant calls tanh (Coulomb friction), the one libm function the Windows DLL takes from msvcrt.dll.
+
+    aarch64 (glibc) gives the Linux results bit for bit. On Windows the result is the host's
+    ``tanh`` (Wine's under Wine, Microsoft's on Windows), which may differ from glibc's in the
+    last bit; the loop then carries rounding-size differences, and nothing larger.
+    """
     package = _unpacked_package(built, 2, tmp_path, "EHSForceControlHF")
     linux, theirs = (_results(_run_host(hosts, p, _plan(package, tmp_path, 2, p))) for p in (HOST.name, platform))
     assert 10.0 < linux["max_error"][1] < 100.0
-    assert theirs == linux
+    assert set(theirs) == set(linux)
+    if platform == "aarch64-linux":
+        assert theirs == linux
+    relative = max(abs(theirs[k][1] - linux[k][1]) / max(abs(linux[k][1]), 1e-300) for k in linux)
+    print(f"{platform}: largest relative difference from x86_64-linux on the HF loop: {relative:.3g}")
+    assert relative < 1e-9
 
 
 @pytest.mark.parametrize("platform", CROSS)
@@ -345,11 +364,9 @@ def _build_description_command(sources: Path, compiler: str, name: str, toolchai
 
 
 @pytest.mark.parametrize("platform", [HOST.name, *CROSS])
-def test_the_fmi3_build_description_compiles_with_each_compiler_from_the_fmus_files_alone(loop, hosts, tmp_path,
-                                                                                          platform):
-    version, package, folder, linux = loop
-    if version != 3:
-        pytest.skip("buildDescription.xml is FMI 3.0's")
+def test_the_fmi3_build_description_compiles_with_each_compiler_from_the_fmus_files_alone(fmi3_loop, hosts,
+                                                                                          tmp_path, platform):
+    version, package, folder, linux = fmi3_loop
     toolchain = PLATFORMS[platform]
     compiler = _compiler(toolchain)
     _runner(toolchain)

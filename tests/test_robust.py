@@ -331,7 +331,7 @@ class RawController:
         return [message for status, _, message in self.log if status >= 3]
 
     def close(self):
-        self.fmu.terminate()
+        status_of(self.fmu.terminate)  # an error before initialization (the FMU allows it only after)
         self.fmu.fmi2FreeInstance(self.fmu.component)
 
 
