@@ -160,7 +160,9 @@ def scale(draws: int, ssp_dir: Path) -> dict:
         start = time.perf_counter()
         on_dask = run_study(study, scheduler=client)
         times["dask"] = (time.perf_counter() - start, sum(r["status"] != "ok" for r in on_dask))
-    times["same"] = [r["max_error"] for r in rows] == [r["max_error"] for r in on_dask]
+    # bit patterns, so that the NaN of two failed runs compares equal
+    times["same"] = (np.array([r["max_error"] for r in rows]).tobytes()
+                     == np.array([r["max_error"] for r in on_dask]).tobytes())
     return times
 
 

@@ -80,6 +80,15 @@ def native_ssp(built) -> Path:
 
 
 @pytest.fixture(scope="session")
+def fmi3(built) -> Path:
+    """The folder of the FMI 3.0 packages (SSP 2.0)."""
+    folder = built / "ssp" / "fmi3"
+    if not (folder / "EHSForceControl.ssp").is_file():
+        pytest.skip("the FMI 3.0 edition was not built (no C compiler)")
+    return folder
+
+
+@pytest.fixture(scope="session")
 def native_models(tmp_path_factory):
     """The C model files of the native edition in one ctypes library (every function visible).
 

@@ -12,7 +12,7 @@ pytest.importorskip("dash", reason="the tuning page needs the [app] extra (dash)
 
 from ehsfmu.app.band import ErrorEnvelope, draw_parameters, run_band  # noqa: E402
 from ehsfmu.app.export import check_scenario_name, ssv_text, tuned_package  # noqa: E402
-from ehsfmu.app.session import Control, controls_of, decimate_min_max, open_system  # noqa: E402
+from ehsfmu.app.session import TRACE_BUCKETS, Control, controls_of, decimate_min_max, open_system  # noqa: E402
 
 
 # ---- tier 1: pure parts ------------------------------------------------------------------------------
@@ -232,7 +232,7 @@ def test_the_continuous_overlay_is_the_continuous_truth_of_the_pages_values(nati
     plant, controller, reference, _ = scenario_parameters(native_ssp, None, values)
     assert (controller.eps, controller.Gamma) == (0.03, 300.0)
     truth = simulate_closed_loop(plant, controller, reference, stop_time=3.0, output_step=1e-3)
-    assert len(t) <= 2000 and t[0] == 0.0 and abs(t[-1] - 3.0) < 0.01
+    assert len(t) <= 2 * TRACE_BUCKETS and t[0] == 0.0 and abs(t[-1] - 3.0) < 0.01
     samples = np.rint(np.asarray(t, dtype=float) / 1e-3).astype(int)  # the points kept are output points
     np.testing.assert_allclose(e, truth.error[samples], rtol=0, atol=1e-6 * np.abs(truth.error).max())
     other = continuous_traces(str(native_ssp), None, {"controller.eps": 0.005}, 3.0)["e"][1]

@@ -22,14 +22,6 @@ def _run(package, scenario, stop=1.0, parameters=None):
             return error.result, str(error)
 
 
-@pytest.fixture(scope="module")
-def fmi3(built):
-    folder = built / "ssp" / "fmi3"
-    if not (folder / "EHSForceControl.ssp").is_file():
-        pytest.skip("the FMI 3.0 edition was not built (no C compiler)")
-    return folder
-
-
 @pytest.mark.fmu
 @pytest.mark.parametrize("package", PACKAGES)
 def test_every_scenario_on_fmi3_equals_the_native_fmi2_run(built, fmi3, package):

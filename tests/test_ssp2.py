@@ -25,14 +25,6 @@ SSP1_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 
 
 @pytest.fixture(scope="module")
-def fmi3(built):
-    folder = built / "ssp" / "fmi3"
-    if not (folder / "EHSForceControl.ssp").is_file():
-        pytest.skip("the FMI 3.0 edition was not built (no C compiler)")
-    return folder
-
-
-@pytest.fixture(scope="module")
 def schemas():
     return {kind: etree.XMLSchema(file=str(SCHEMAS / f"SystemStructure{kind}.xsd"))
             for kind in ("Description", "ParameterValues")}

@@ -33,8 +33,9 @@ from ..models.interfaces import INTERFACES
 __all__ = ["Control", "open_system", "controls_of", "decimate_min_max",
            "TRACE_BUCKETS"]
 
-#: Buckets of the min/max decimation: a trace sent to the browser has at most twice as many points.
-TRACE_BUCKETS = 1000
+#: Buckets of the min/max decimation: a trace sent to the browser has at most twice as many points,
+#: about one per pixel of the plot's width (a wider plot shows the same extrema, only drawn thinner).
+TRACE_BUCKETS = 600
 
 
 _systems: dict[tuple, "_Entry"] = {}
