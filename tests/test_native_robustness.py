@@ -247,6 +247,12 @@ def test_a_discarded_step_asks_to_end_and_its_retry_from_the_same_state_is_an_er
     assert fmu.messages() == [f"doStep from t = {t!r} s by 0.0001 s repeats a discarded step from the same "
                               "state: the model cannot continue from here (a shorter step, other inputs or an "
                               "earlier FMU state may)"]
+    # the same step at a start time the FMU accepts as its own (within its tolerance) is the same step
+    # (a finding of the call-sequence fuzzer: it was computed, and discarded, again)
+    nearby = t + 1e-12 * max(1.0, t)
+    fmu.clear()
+    assert fmu.step(nearby, 2e-4) == ERROR
+    assert "repeats a discarded step from the same state" in fmu.messages()[-1]
     # a shorter step is computed (it may fail again: a discard, not this error); so are other inputs
     shorter = fmu.step(t, 1e-6)
     assert shorter in (OK, DISCARD)

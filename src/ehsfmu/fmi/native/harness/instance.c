@@ -261,8 +261,9 @@ static int step_allowed(Instance *instance, double time, double step_size)
             return 0;
         }
     }
-    /* the models are deterministic: the same step from the same instance data fails again */
-    if (instance->discarded && time == instance->discarded_time && step_size >= instance->discarded_step &&
+    /* the models are deterministic: the same step from the same instance data fails again (a discard
+       leaves the FMU's time where it was, so every step allowed here starts where the discarded one did) */
+    if (instance->discarded && step_size >= instance->discarded_step &&
         memcmp(instance->data, instance->backup, instance->model->instance_size) == 0) {
         instance_log(instance, STATUS_ERROR,
                      "doStep from t = %s s by %s s repeats a discarded step from the same state: the model cannot "
@@ -290,7 +291,6 @@ Status instance_do_step(Instance *instance, double time, double step_size)
         memcpy(instance->data, instance->backup, size);
         instance->progress.last_successful_time = instance->progress.time;
         instance->discarded = status == MODEL_DISCARD;
-        instance->discarded_time = time;
         instance->discarded_step = step_size;
         instance->terminate_requested = status == MODEL_DISCARD;
         instance_log(instance, status == MODEL_DISCARD ? STATUS_DISCARD : STATUS_ERROR, "%s", instance->message);

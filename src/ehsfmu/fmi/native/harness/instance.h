@@ -75,7 +75,6 @@ typedef struct {
     unsigned char *backup;          /* the instance at the start of the current step */
     unsigned char *scratch;         /* a copy of a deserialized instance, to check it */
     int discarded;                  /* the last step was discarded; data equals backup since */
-    double discarded_time;          /* its start time */
     double discarded_step;          /* its step size */
     int terminate_requested;        /* the last step was discarded: the FMU asks to end */
     StateNode *states;              /* the FMU states made by this instance */
