@@ -122,3 +122,14 @@ def load_adapter(name: str):
         sys.modules[module_name] = module
         spec.loader.exec_module(module)
     return getattr(sys.modules[module_name], name)
+
+
+def initialized_adapter(name: str, **values):
+    """The pythonfmu adapter ``name`` in-process, Reals set by name, initialized: ``(slave, refs)``."""
+    slave = load_adapter(name)(instance_name=name)
+    refs = {v.name: vr for vr, v in slave.vars.items()}
+    for key, value in values.items():
+        slave.set_real([refs[key]], [value])
+    slave.setup_experiment(0.0, None, None)
+    slave.exit_initialization_mode()
+    return slave, refs

@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import initialized_adapter as _slave
 from conftest import load_adapter
 
 from ehsfmu.fmi.native_edition import build_native_fmu, find_compiler
@@ -185,17 +186,6 @@ class Native:
             self.fmu.fmi2FreeInstance(self.fmu.component)
         else:
             self.fmu.fmi3FreeInstance(self.fmu.component)
-
-
-def _slave(name, **values):
-    """The pythonfmu adapter ``name`` in-process, parameters or inputs set, initialized."""
-    slave = load_adapter(name)(instance_name=name)
-    refs = {v.name: vr for vr, v in slave.vars.items()}
-    for key, value in values.items():
-        slave.set_real([refs[key]], [value])
-    slave.setup_experiment(0.0, None, None)
-    slave.exit_initialization_mode()
-    return slave, refs
 
 
 def _errors(slave, at_least=3):

@@ -8,6 +8,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from conftest import initialized_adapter as _slave
 from conftest import load_adapter
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
@@ -34,16 +35,6 @@ def _fmu_path(built, name, edition="pythonfmu"):
 def _package(built, edition="pythonfmu", stem="EHSForceControl"):
     """The SSP package ``stem`` of ``edition`` (``ssp/<stem>.ssp``, ``ssp/native/<stem>.ssp``)."""
     return built / "ssp" / EDITION_FOLDERS[edition] / f"{stem}.ssp"
-
-
-def _slave(name, **values):
-    slave = load_adapter(name)(instance_name=name)
-    refs = {v.name: vr for vr, v in slave.vars.items()}
-    for key, value in values.items():
-        slave.set_real([refs[key]], [value])
-    slave.setup_experiment(0.0, None, None)
-    slave.exit_initialization_mode()
-    return slave, refs
 
 
 def _last_error(slave):

@@ -120,6 +120,18 @@ static void observer_gains(LoopData *data)
     }
 }
 
+/* The loop's data for these parameters, with the observer's gains (everything else zero). */
+static void loop_data(LoopData *data, const PlantParameters *plant, const ClosedLoopControllerParameters *controller,
+                      const ReferenceParameters *reference, const DisturbanceParameters *disturbance)
+{
+    memset(data, 0, sizeof *data);
+    data->plant = plant;
+    data->controller = controller;
+    data->reference = reference;
+    data->disturbance = disturbance;
+    observer_gains(data);
+}
+
 static ModelStatus loop_rhs(const LoopData *data, double t, const double *state, double *derivative, char *message,
                             size_t size)
 {
@@ -143,12 +155,7 @@ ModelStatus closed_loop_rhs(double t, const double *state, const PlantParameters
                             const DisturbanceParameters *disturbance, double *derivative, char *message, size_t size)
 {
     LoopData data;
-    memset(&data, 0, sizeof data);
-    data.plant = plant;
-    data.controller = controller;
-    data.reference = reference;
-    data.disturbance = disturbance;
-    observer_gains(&data);
+    loop_data(&data, plant, controller, reference, disturbance);
     return loop_rhs(&data, t, state, derivative, message, size);
 }
 
@@ -236,16 +243,11 @@ ModelStatus closed_loop_solve(const CvodeApi *api, const PlantParameters *plant,
     size_t k;
     ModelStatus status;
 
-    memset(&data, 0, sizeof data);
-    data.plant = plant;
-    data.controller = controller;
-    data.reference = reference;
-    data.disturbance = disturbance;
+    loop_data(&data, plant, controller, reference, disturbance);
     data.api = api;
     data.message = message;
     data.size = size;
     stats[0] = stats[1] = 0;
-    observer_gains(&data);
     if ((status = closed_loop_initial_state(plant, controller, initial, &data.n_states, message, size)) != MODEL_OK)
         return status;
     if (n == 0) return MODEL_OK;
