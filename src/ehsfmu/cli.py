@@ -83,10 +83,26 @@ def _positive(text: str) -> float:
     return value
 
 
+def _add_set(parser, help="override a parameter (repeatable)", metavar="COMPONENT.PARAM=VALUE") -> None:
+    parser.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
+                        metavar=metavar, help=help)
+
+
+def _add_workers(parser) -> None:
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help="worker processes for the independent runs (default: one per core)")
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ehsfmu", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_run_commands(commands)
+    _add_study_commands(commands)
+    return parser
 
+
+def _add_run_commands(commands) -> None:
+    """build, simulate, compare."""
     build = commands.add_parser("build", help="build the FMUs into fmus/ and the SSP packages into ssp/")
     build.add_argument("--root", type=Path, default=Path("."), help="project folder (default: current)")
     build.add_argument("--without-status-layer", action="store_true",
@@ -95,8 +111,7 @@ def _build_parser() -> argparse.ArgumentParser:
     simulate = commands.add_parser("simulate", help="co-simulate an SSP package")
     simulate.add_argument("ssp", type=Path, help="the .ssp package")
     simulate.add_argument("--scenario", help="scenario of the package (resources/<scenario>/*.ssv) to apply")
-    simulate.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
-                          metavar="COMPONENT.PARAM=VALUE", help="override a parameter (repeatable)")
+    _add_set(simulate)
     simulate.add_argument("--step", type=_positive, help="communication step [s] (default: the SSD's)")
     simulate.add_argument("--stop", type=_positive, help="stop time [s] (default: the SSD's)")
     simulate.add_argument("--engine", choices=("master", "libcosim"), default="master",
@@ -117,13 +132,15 @@ def _build_parser() -> argparse.ArgumentParser:
     compare.add_argument("ssps", nargs="+", metavar="SSP[@component.param=value,...]",
                          help="the .ssp packages, each optionally with overrides of its own row")
     compare.add_argument("--scenario", help="scenario (resources/<scenario>/*.ssv) applied to every package")
-    compare.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
-                         metavar="COMPONENT.PARAM=VALUE", help="override a parameter in every package (repeatable)")
+    _add_set(compare, help="override a parameter in every package (repeatable)")
     compare.add_argument("--step", type=_positive, help="communication step [s] (default: each SSD's)")
     compare.add_argument("--stop", type=_positive, help="stop time [s] (default: each SSD's)")
     compare.add_argument("--window", type=_positive, default=2.0, help="start of the steady window [s] (default 2)")
     compare.add_argument("--output", type=Path, help="write the table too (.csv, else markdown)")
 
+
+def _add_study_commands(commands) -> None:
+    """sweep, figures, robustness, convergence, app."""
     sweep = commands.add_parser("sweep", help="a parameter grid and/or Monte-Carlo study on worker processes")
     sweep.add_argument("ssp", type=Path, help="the .ssp package")
     sweep.add_argument("--scenario", help="scenario of the package to apply")
@@ -133,8 +150,7 @@ def _build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--perturb", action="append", default=[], metavar="COMPONENT.PARAM=P%",
                        help="uniform relative perturbation of a parameter around its nominal value (repeatable)")
     sweep.add_argument("--seed", type=int, default=0, help="seed of the Monte-Carlo draws (default 0)")
-    sweep.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
-                       metavar="COMPONENT.PARAM=V", help="a parameter held fixed in every run (repeatable)")
+    _add_set(sweep, help="a parameter held fixed in every run (repeatable)", metavar="COMPONENT.PARAM=V")
     where = sweep.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes")
     where.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://host:8786")
@@ -148,8 +164,7 @@ def _build_parser() -> argparse.ArgumentParser:
                          help="the FMUs to run: native FMI 2.0 (default, fastest), pythonfmu, or fmi3")
     figures.add_argument("--ssp", type=Path, help="the HOSMC package, its siblings beside it "
                                                   "(default: EHSForceControl.ssp of the edition's folder)")
-    figures.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                         help="worker processes for the independent runs (default: one per core)")
+    _add_workers(figures)
     figures.add_argument("--outdir", type=Path, default=Path("figures"))
     figures.add_argument("--step", type=_positive, default=1e-4, help="communication step [s]")
     figures.add_argument("--stop", type=_positive, default=10.0, help="stop time [s]")
@@ -161,22 +176,19 @@ def _build_parser() -> argparse.ArgumentParser:
     convergence = commands.add_parser("convergence", help="tracking error against the communication step")
     convergence.add_argument("ssp", type=Path, help="the .ssp package")
     convergence.add_argument("--scenario", help="scenario of the package (resources/<scenario>/*.ssv) to apply")
-    convergence.add_argument("--set", dest="assignments", action="append", type=_assignment, default=[],
-                             metavar="COMPONENT.PARAM=VALUE", help="override a parameter (repeatable)")
+    _add_set(convergence)
     convergence.add_argument("--steps", type=_positive_list, default=None,
                              help="communication steps [s], comma-separated (default: 1e-3 ... 2.5e-5)")
     convergence.add_argument("--gammas", type=_positive_list, default=None,
                              help="values of controller.Gamma [1/s] to compare, comma-separated")
     convergence.add_argument("--stop", type=_positive, default=5.0, help="stop time [s] (default 5)")
-    convergence.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                             help="worker processes for the independent runs (default: one per core)")
+    _add_workers(convergence)
     convergence.add_argument("--outdir", type=Path, default=Path("figures"))
     app = commands.add_parser("app", help="serve the tuning page in the browser (needs the [app] extra)")
     app.add_argument("ssps", nargs="*", type=Path, metavar="SSP",
                      help="packages to serve (default: ssp/native/*.ssp)")
     app.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
     app.add_argument("--port", type=int, default=8050, help="port (default 8050)")
-    return parser
 
 
 def _app(args) -> int:

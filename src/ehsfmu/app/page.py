@@ -47,6 +47,7 @@ class Session:
     band: BandResult | None = None
     band_error: str | None = None
     band_running: bool = False
+    band_nominal: dict | None = None  # the traces of the run the band perturbed
     continuous: dict = field(default_factory=dict)
 
 
@@ -122,6 +123,29 @@ def parse_values(controls: list[Control], entries: dict) -> tuple[dict, dict]:
         except ValueError as error:
             errors[control.key] = str(error)
     return values, errors
+
+
+def parse_grid(step_text, stop_text) -> tuple[float | None, float | None, dict[str, str]]:
+    """``(step, stop, refusals)`` of the typed step and stop time: a refused one is None, with its message."""
+    from ..cosim.master import TimeGrid
+
+    refusals, numbers = {"step": "", "stop": ""}, {}
+    for name, text in (("step", step_text), ("stop", stop_text)):
+        try:
+            number = float(str(text).strip())
+        except ValueError:
+            number = math.nan
+        if math.isfinite(number) and number > 0:
+            numbers[name] = number
+        else:
+            refusals[name] = f"{name} = {text!r}: allowed a finite number > 0"
+    step, stop = numbers.get("step"), numbers.get("stop")
+    if step is not None and stop is not None:
+        try:
+            TimeGrid.of(0.0, step, stop)
+        except ValueError as error:
+            refusals["stop"] = str(error)
+    return step, stop, refusals
 
 
 def overrides(controls: list[Control], values: dict) -> dict:
@@ -260,8 +284,8 @@ def figure(traces: dict, pins: list, show_estimate: bool, continuous: dict | Non
               "plot_bgcolor": "white", "legend": {"orientation": "h", "y": 1.06, "x": 0},
               "xaxis": {"anchor": "y3", "title": {"text": "t [s]"}, "gridcolor": "#eee"}}
     for axis, domain, title in PANELS:
-        layout["yaxis" + axis[1:]] = {"domain": list(domain), "anchor": "x", "title": {"text": title}, "gridcolor": "#eee",
-                                       "zerolinecolor": "#ccc"}
+        layout["yaxis" + axis[1:]] = {"domain": list(domain), "anchor": "x", "title": {"text": title},
+                                       "gridcolor": "#eee", "zerolinecolor": "#ccc"}
     if failure_time is not None:
         layout["shapes"] = [{"type": "line", "xref": "x", "yref": "paper", "x0": failure_time, "x1": failure_time,
                              "y0": 0, "y1": 1, "line": {"color": "red", "dash": "dot"}}]
@@ -365,84 +389,96 @@ body { font-family: sans-serif; margin: 0; }
 
 def create_app(packages: list[Path]):
     """The Dash app serving ``packages`` (``.ssp`` files)."""
-    import dash
-    from dash import ALL, MATCH, Dash, Input, Output, State, ctx, dcc, html, no_update
+    from dash import Dash
 
-    packages = [str(Path(p).resolve()) for p in packages]
+    packages = app_packages(packages)
     if not packages:
         raise ValueError("no SSP package to serve")
     names = {p: Path(p).name for p in packages}
     app = Dash(__name__, title="ehsfmu tuning", update_title=None)
     app.index_string = app.index_string.replace("{%css%}", "{%css%}<style>" + CSS + "</style>")
+    app.layout = lambda: _layout(packages, names)
+    _add_control_callbacks(app)
+    _add_redraw_callbacks(app, names)
+    _add_band_callbacks(app)
+    _add_export_callback(app)
+    return app
 
-    def layout():
-        from ..cosim.ssp import read_ssp
 
-        first = packages[0]
-        scenarios = read_ssp(first).scenarios
-        return html.Div([
-            dcc.Store(id="session", data=uuid.uuid4().hex),
-            dcc.Store(id="pins-version", data=0),
-            dcc.Download(id="download"),
+def _layout(packages: list[str], names: dict[str, str]):
+    """The page: a new session id at every load (Dash calls this per page load)."""
+    from dash import dcc, html
+
+    from ..cosim.ssp import read_ssp
+
+    first = packages[0]
+    described = read_ssp(first)
+    return html.Div([
+        dcc.Store(id="session", data=uuid.uuid4().hex),
+        dcc.Store(id="pins-version", data=0),
+        dcc.Download(id="download"),
+        html.Div([
+            html.Div([html.Label("package"), dcc.Dropdown(
+                id="package", options=[{"label": names[p], "value": p} for p in packages], value=first,
+                clearable=False, style={"width": "22em"})]),
+            html.Div([html.Label("scenario"), dcc.Dropdown(id="scenario", options=described.scenarios,
+                                                           value=described.scenario, clearable=False,
+                                                           style={"width": "9em"})]),
+            html.Div([html.Label("step h [s]"), dcc.Input(id="step", type="text", value="0.0001",
+                                                          debounce=True, size="8"),
+                      html.Div(id="step-refusal", className="refusal")]),
+            html.Div([html.Label("stop [s]"), dcc.Input(id="stop", type="text", value="10", debounce=True,
+                                                       size="6"),
+                      html.Div(id="stop-refusal", className="refusal")]),
+            dcc.Checklist(id="show", options=[{"label": "observer F̂", "value": "estimate"},
+                                              {"label": "continuous truth", "value": "continuous"}],
+                          value=[], inline=True),
+            html.Button("Pin run", id="pin"), html.Button("Clear pins", id="clear-pins"),
+            html.Span(id="pin-count"),
+        ], className="top"),
+        html.Div([
+            html.Div(id="controls", className="side"),
             html.Div([
-                html.Div([html.Label("package"), dcc.Dropdown(
-                    id="package", options=[{"label": names[p], "value": p} for p in packages], value=first,
-                    clearable=False, style={"width": "22em"})]),
-                html.Div([html.Label("scenario"), dcc.Dropdown(id="scenario", options=scenarios,
-                                                               value=read_ssp(first).scenario, clearable=False,
-                                                               style={"width": "9em"})]),
-                html.Div([html.Label("step h [s]"), dcc.Input(id="step", type="text", value="0.0001",
-                                                              debounce=True, size="8"),
-                          html.Div(id="step-refusal", className="refusal")]),
-                html.Div([html.Label("stop [s]"), dcc.Input(id="stop", type="text", value="10", debounce=True,
-                                                           size="6"),
-                          html.Div(id="stop-refusal", className="refusal")]),
-                dcc.Checklist(id="show", options=[{"label": "observer F̂", "value": "estimate"},
-                                                  {"label": "continuous truth", "value": "continuous"}],
-                              value=[], inline=True),
-                html.Button("Pin run", id="pin"), html.Button("Clear pins", id="clear-pins"),
-                html.Span(id="pin-count"),
-            ], className="top"),
-            html.Div([
-                html.Div(id="controls", className="side"),
+                html.Div(id="status"),
+                html.Div(id="metrics", className="metrics"),
+                html.Div(id="timing", className="timing"),
+                dcc.Graph(id="graph", config={"displaylogo": False}),
                 html.Div([
-                    html.Div(id="status"),
-                    html.Div(id="metrics", className="metrics"),
-                    html.Div(id="timing", className="timing"),
-                    dcc.Graph(id="graph", config={"displaylogo": False}),
+                    html.H4("Robustness: Monte-Carlo band of e"),
                     html.Div([
-                        html.H4("Robustness: Monte-Carlo band of e"),
-                        html.Div([
-                            html.Label(["draws N", dcc.Input(id="band-draws", type="text", value="50", size="5",
-                                                             debounce=True)]),
-                            html.Label(["± P [%]", dcc.Input(id="band-percent", type="text", value="20", size="5",
-                                                             debounce=True)]),
-                            html.Label(["seed", dcc.Input(id="band-seed", type="text", value="0", size="5",
-                                                          debounce=True)]),
-                        ], className="row"),
-                        html.Div(["perturbed plant parameters: ",
-                                  dcc.Checklist(id="band-params", options=[], value=[], inline=True)]),
-                        html.Button("Run band", id="band-run"),
-                        html.Span(id="band-progress"),
-                        html.Div(id="band-summary"),
-                        dcc.Interval(id="band-poll", interval=250, disabled=True),
-                        dcc.Graph(id="band-graph", style={"display": "none"}),
-                    ], className="section"),
-                    html.Div([
-                        html.H4("Export"),
-                        html.Button("Run as CSV", id="export-csv"),
-                        html.Button("Run as Parquet", id="export-parquet"),
-                        html.Button("Parameters as SSV", id="export-ssv"),
-                        html.Label(" scenario name "), dcc.Input(id="export-name", type="text", value="tuned",
-                                                                 size="12"),
-                        html.Button("Package with this set", id="export-ssp"),
-                        html.Div(id="export-refusal", className="refusal"),
-                    ], className="section"),
-                ], className="plots"),
-            ], className="main"),
-        ])
+                        html.Label(["draws N", dcc.Input(id="band-draws", type="text", value="50", size="5",
+                                                         debounce=True)]),
+                        html.Label(["± P [%]", dcc.Input(id="band-percent", type="text", value="20", size="5",
+                                                         debounce=True)]),
+                        html.Label(["seed", dcc.Input(id="band-seed", type="text", value="0", size="5",
+                                                      debounce=True)]),
+                    ], className="row"),
+                    html.Div(["perturbed plant parameters: ",
+                              dcc.Checklist(id="band-params", options=[], value=[], inline=True)]),
+                    html.Button("Run band", id="band-run"),
+                    html.Span(id="band-progress"),
+                    html.Div(id="band-summary"),
+                    dcc.Interval(id="band-poll", interval=250, disabled=True),
+                    dcc.Graph(id="band-graph", style={"display": "none"}),
+                ], className="section"),
+                html.Div([
+                    html.H4("Export"),
+                    html.Button("Run as CSV", id="export-csv"),
+                    html.Button("Run as Parquet", id="export-parquet"),
+                    html.Button("Parameters as SSV", id="export-ssv"),
+                    html.Label(" scenario name "), dcc.Input(id="export-name", type="text", value="tuned",
+                                                             size="12"),
+                    html.Button("Package with this set", id="export-ssp"),
+                    html.Div(id="export-refusal", className="refusal"),
+                ], className="section"),
+            ], className="plots"),
+        ], className="main"),
+    ])
 
-    app.layout = layout
+
+def _add_control_callbacks(app) -> None:
+    """Package, scenario and the controls; slider and text field kept in step in the browser."""
+    from dash import MATCH, Input, Output, State
 
     @app.callback(Output("scenario", "options"), Output("scenario", "value"), Input("package", "value"),
                   prevent_initial_call=True)
@@ -486,6 +522,12 @@ def create_app(packages: list[Path]):
         State({"type": "slider", "key": MATCH}, "className"), State({"type": "slider", "key": MATCH}, "min"),
         State({"type": "slider", "key": MATCH}, "max"), prevent_initial_call=True)
 
+
+def _add_redraw_callbacks(app, names: dict[str, str]) -> None:
+    """The run and its plot after every change; pins."""
+    import dash
+    from dash import ALL, Input, Output, State, ctx, html, no_update
+
     @app.callback(
         Output("graph", "figure"), Output("metrics", "children"), Output("status", "children"),
         Output("timing", "children"), Output({"type": "refusal", "key": ALL}, "children"),
@@ -504,27 +546,7 @@ def create_app(packages: list[Path]):
             raise dash.exceptions.PreventUpdate
         values, errors = parse_values(controls, entries)
         refusals = [errors.get(i["key"], "") for i in refusal_ids]
-        grid_refusal = {"step": "", "stop": ""}
-        step = stop = None
-        for name, text in (("step", step_text), ("stop", stop_text)):
-            try:
-                number = float(str(text).strip())
-                if not (math.isfinite(number) and number > 0):
-                    raise ValueError
-            except ValueError:
-                grid_refusal[name] = f"{name} = {text!r}: allowed a finite number > 0"
-                continue
-            if name == "step":
-                step = number
-            else:
-                stop = number
-        if step is not None and stop is not None:
-            from ..cosim.master import TimeGrid
-
-            try:
-                TimeGrid.of(0.0, step, stop)
-            except ValueError as error:
-                grid_refusal["stop"] = str(error)
+        step, stop, grid_refusal = parse_grid(step_text, stop_text)
         pins_text = f"{len(state.pins)} pinned" if state.pins else ""
         if errors or grid_refusal["step"] or grid_refusal["stop"]:
             count = len(errors) + bool(grid_refusal["step"]) + bool(grid_refusal["stop"])
@@ -577,6 +599,11 @@ def create_app(packages: list[Path]):
             label = ", ".join(f"{k.split('.', 1)[1]}={_text(v)}" for k, v in state.last["parameters"].items())
             state.pins.append({"traces": state.last["traces"], "label": label or "scenario values"})
         return (version or 0) + 1
+
+
+def _add_band_callbacks(app) -> None:
+    """The Monte-Carlo band: started on a thread, polled until drawn."""
+    from dash import Input, Output, State, html, no_update
 
     @app.callback(Output("band-poll", "disabled"), Output("band-progress", "children", allow_duplicate=True),
                   Input("band-run", "n_clicks"), State("band-draws", "value"), State("band-percent", "value"),
@@ -635,8 +662,13 @@ def create_app(packages: list[Path]):
         if band.failures:
             summary.append(html.Div(f"{len(band.failures)} draw(s) failed:", className="failure"))
             summary.append(html.Ul([html.Li(text) for text in band.failures[:20]]))
-        return (f"{total} of {total} draws", summary, band_figure(band, getattr(state, "band_nominal", None)),
+        return (f"{total} of {total} draws", summary, band_figure(band, state.band_nominal),
                 {"display": "block"}, True)
+
+
+def _add_export_callback(app) -> None:
+    """The run, the parameters or the tuned package as a download."""
+    from dash import Input, Output, State, ctx, dcc, no_update
 
     @app.callback(Output("download", "data"), Output("export-refusal", "children"),
                   Input("export-csv", "n_clicks"), Input("export-parquet", "n_clicks"), Input("export-ssv", "n_clicks"),
@@ -669,8 +701,6 @@ def create_app(packages: list[Path]):
         except (ValueError, SspError) as error:
             return no_update, str(error)
         return dcc.send_bytes(data, f"{stem}_{name.strip()}.ssp"), ""
-
-    return app
 
 
 def serve(packages: list[Path], host: str = "127.0.0.1", port: int = 8050, log=print) -> None:

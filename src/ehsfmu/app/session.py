@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import os
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -42,18 +42,22 @@ _systems: dict[tuple, "_Entry"] = {}
 _systems_lock = threading.Lock()
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Entry:
-    system: object
-    lock: threading.Lock = field(default_factory=threading.Lock)
+    system: PreparedSystem
+
+    @property
+    def lock(self):
+        """The system's own lock: the page's runs and the band wait for any other run of the package."""
+        return self.system.lock
 
 
 def open_system(ssp_path, scenario: str | None = None) -> _Entry:
     """The loaded system of a package and scenario in this process (loaded on first use).
 
-    Returns an entry with ``system`` and the ``lock`` that serializes its runs. The scenarios
-    of one package share its loaded FMUs (and the lock): a scenario is a view of the package's
-    :class:`~ehsfmu.cosim.prepared.PreparedSystem`.
+    Returns an entry with ``system`` and the ``lock`` that serializes its runs (the system's
+    own). The scenarios of one package share its loaded FMUs and that lock: a scenario is a
+    view of the package's :class:`~ehsfmu.cosim.prepared.PreparedSystem`.
     """
     path = str(Path(ssp_path).resolve())
     with _systems_lock:
@@ -64,7 +68,7 @@ def open_system(ssp_path, scenario: str | None = None) -> _Entry:
             return base
         key = (path, scenario, os.getpid())
         if key not in _systems:
-            _systems[key] = _Entry(base.system.scenario(scenario), base.lock)
+            _systems[key] = _Entry(base.system.scenario(scenario))
         return _systems[key]
 
 

@@ -163,6 +163,11 @@ class PreparedSystem(CoSimulation):
         return self._columns
 
     @property
+    def lock(self) -> threading.RLock:
+        """The lock that serialises the runs of this package's views (re-entrant: a holder may run)."""
+        return self._shared.lock
+
+    @property
     def tunables(self) -> list[Tunable]:
         """Every parameter and input of every component, in SSD and model-description order."""
         return list(self._tunables)

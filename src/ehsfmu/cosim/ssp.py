@@ -300,9 +300,37 @@ def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription
         schema (SSP 1.0) or lacks what is read here (SSP 2.0), if a connection names an
         unknown connector, or the scenario does not exist.
     """
-    from fmpy.ssp.ssd import read_ssd
-
     path = Path(path)
+    names, root = _open_package(path)
+    version = root.get("version")
+    name, read_parameter_set = _validated(path, root, version)
+    scenarios = sorted({n.split("/")[1] for n in names
+                        if n.startswith("resources/") and n.endswith(".ssv") and n.count("/") == 2})
+    system = root.find("ssd:System", NS)
+    default_scenario = _bound_scenario(path, system)
+    chosen = scenario or default_scenario
+    if scenario is not None and scenario not in scenarios:
+        raise SspError(f"{path.name}: no scenario {scenario!r} (scenarios: {', '.join(scenarios) or 'none'})")
+
+    def parameter_set(source: str) -> dict:
+        # a binding of the SSD's own scenario reads the same file of the chosen one
+        if default_scenario and chosen and source.startswith(f"resources/{default_scenario}/"):
+            source = f"resources/{chosen}/" + source.split("/", 2)[2]
+        return read_parameter_set(path, source)
+
+    components = [_component(path, element, version, names, parameter_set)
+                  for element in system.findall("ssd:Elements/ssd:Component", NS)]
+    known = {c.name: c for c in components}
+    connections = [_connection(path, element, known)
+                   for element in system.findall("ssd:Connections/ssd:Connection", NS)]
+    start, stop, step = _default_experiment(root)
+    return SystemDescription(path=path, name=name or system.get("name"), components=components,
+                             connections=connections, start_time=start, stop_time=stop, step_size=step,
+                             scenario=chosen, scenarios=scenarios)
+
+
+def _open_package(path: Path) -> tuple[list[str], ET.Element]:
+    """The package's member names and its parsed SSD."""
     if not path.is_file():
         raise SspError(f"{path}: no such SSP file")
     try:
@@ -314,89 +342,88 @@ def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription
     except KeyError:
         raise SspError(f"{path}: no SystemStructure.ssd in the package") from None
     try:
-        root = ET.fromstring(ssd_xml)
+        return names, ET.fromstring(ssd_xml)
     except ET.ParseError as error:
         raise SspError(f"{path.name}: SystemStructure.ssd is not XML: {error}") from None
-    version = root.get("version")
+
+
+def _validated(path: Path, root: ET.Element, version: str | None):
+    """The SSD validated for its SSP version: its name and the reader of that version's parameter sets."""
     if version == "1.0":
+        from fmpy.ssp.ssd import read_ssd
+
         try:
-            name = read_ssd(str(path), validate=True).name
+            return read_ssd(str(path), validate=True).name, _read_parameter_values
         except Exception as error:
             raise SspError(f"{path.name}: {error}") from None
-        read_parameter_set = _read_parameter_values
-    elif version == "2.0":
-        name = _check_ssd_2(path, root)
-        read_parameter_set = _read_parameter_values_2
-    else:
-        raise SspError(f"{path.name}: SSD version {version!r}: SSP {' and '.join(SSP_VERSIONS)} are read")
+    if version == "2.0":
+        return _check_ssd_2(path, root), _read_parameter_values_2
+    raise SspError(f"{path.name}: SSD version {version!r}: SSP {' and '.join(SSP_VERSIONS)} are read")
 
-    scenarios = sorted({n.split("/")[1] for n in names
-                        if n.startswith("resources/") and n.endswith(".ssv") and n.count("/") == 2})
-    system = root.find("ssd:System", NS)
 
+def _bound_scenario(path: Path, system: ET.Element) -> str | None:
+    """The scenario folder the SSD's parameter bindings refer to (at most one), or None."""
     bound = {b.get("source") for b in system.iter(f"{{{NS['ssd']}}}ParameterBinding") if b.get("source")}
     folders = {source.split("/")[1] for source in bound if source.startswith("resources/") and source.count("/") == 2}
     if len(folders) > 1:
-        raise SspError(f"{path.name}: the parameter bindings refer to more than one scenario ({', '.join(sorted(folders))})")
-    default_scenario = next(iter(folders), None)
-    chosen = scenario or default_scenario
-    if scenario is not None and scenario not in scenarios:
-        raise SspError(f"{path.name}: no scenario {scenario!r} (scenarios: {', '.join(scenarios) or 'none'})")
+        raise SspError(f"{path.name}: the parameter bindings refer to more than one scenario "
+                       f"({', '.join(sorted(folders))})")
+    return next(iter(folders), None)
 
-    components = []
-    for element in system.findall("ssd:Elements/ssd:Component", NS):
-        component = Component(name=element.get("name"), source=element.get("source"))
-        if component.source not in names:
-            raise SspError(f"{path.name}: component {component.name!r} source {component.source} "
-                           "is not in the package")
-        for connector in element.findall("ssd:Connectors/ssd:Connector", NS):
-            component.connectors[connector.get("name")] = connector.get("kind")
-            kind = _connector_type(connector, version)
-            if kind is not None:
-                component.types[connector.get("name")] = _SSP1_NAMES.get(kind, kind)
-        for binding in element.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-            source = binding.get("source")
-            if source is None:
-                raise SspError(f"{path.name}: component {component.name!r} has a parameter binding without "
-                               "source (inline parameter values): bind a parameter set file")
-            if default_scenario and chosen and source.startswith(f"resources/{default_scenario}/"):
-                source = f"resources/{chosen}/" + source.split("/", 2)[2]
-            prefix = binding.get("prefix") or ""
-            for parameter, value in read_parameter_set(path, source).items():
-                component.parameters[prefix + parameter] = value
-        components.append(component)
 
-    known = {c.name: c for c in components}
-    connections = []
-    for element in system.findall("ssd:Connections/ssd:Connection", NS):
-        connection = Connection(element.get("startElement"), element.get("startConnector"),
-                                element.get("endElement"), element.get("endConnector"))
-        transformation = element.find("ssc:LinearTransformation", NS)
-        if transformation is None:
-            transformation = element.find("ssd:LinearTransformation", NS)
-        if transformation is not None:
-            connection = Connection(*[getattr(connection, f) for f in
-                                      ("start_element", "start_connector", "end_element", "end_connector")],
-                                    factor=float(transformation.get("factor", 1.0)),
-                                    offset=float(transformation.get("offset", 0.0)))
-        for end, connector, kinds in ((connection.start_element, connection.start_connector, ("output",)),
-                                      (connection.end_element, connection.end_connector, ("input",))):
-            if end not in known:
-                raise SspError(f"{path.name}: connection {connection.start_element}.{connection.start_connector}"
-                               f" -> {connection.end_element}.{connection.end_connector} names unknown "
-                               f"component {end!r}")
-            if known[end].connectors.get(connector) not in kinds:
-                raise SspError(f"{path.name}: connection {connection.start_element}.{connection.start_connector}"
-                               f" -> {connection.end_element}.{connection.end_connector}: {end} has no "
-                               f"{kinds[0]} connector {connector!r}")
-        start_type = known[connection.start_element].types.get(connection.start_connector)
-        end_type = known[connection.end_element].types.get(connection.end_connector)
-        if start_type and end_type and start_type != end_type:
-            raise SspError(f"{path.name}: connection {connection.start_element}.{connection.start_connector}"
-                           f" ({start_type}) -> {connection.end_element}.{connection.end_connector} "
-                           f"({end_type}) connects different types")
-        connections.append(connection)
+def _component(path: Path, element: ET.Element, version: str, names: list[str], parameter_set) -> Component:
+    """One component: its source, connectors with their types, and the values its bindings give."""
+    component = Component(name=element.get("name"), source=element.get("source"))
+    if component.source not in names:
+        raise SspError(f"{path.name}: component {component.name!r} source {component.source} "
+                       "is not in the package")
+    for connector in element.findall("ssd:Connectors/ssd:Connector", NS):
+        component.connectors[connector.get("name")] = connector.get("kind")
+        kind = _connector_type(connector, version)
+        if kind is not None:
+            component.types[connector.get("name")] = _SSP1_NAMES.get(kind, kind)
+    for binding in element.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+        source = binding.get("source")
+        if source is None:
+            raise SspError(f"{path.name}: component {component.name!r} has a parameter binding without "
+                           "source (inline parameter values): bind a parameter set file")
+        prefix = binding.get("prefix") or ""
+        for parameter, value in parameter_set(source).items():
+            component.parameters[prefix + parameter] = value
+    return component
 
+
+def _connection(path: Path, element: ET.Element, known: dict[str, Component]) -> Connection:
+    """One connection, checked: known components, an output to an input, the same type at both ends."""
+    connection = Connection(element.get("startElement"), element.get("startConnector"),
+                            element.get("endElement"), element.get("endConnector"))
+    transformation = element.find("ssc:LinearTransformation", NS)
+    if transformation is None:
+        transformation = element.find("ssd:LinearTransformation", NS)
+    if transformation is not None:
+        connection = Connection(*[getattr(connection, f) for f in
+                                  ("start_element", "start_connector", "end_element", "end_connector")],
+                                factor=float(transformation.get("factor", 1.0)),
+                                offset=float(transformation.get("offset", 0.0)))
+    named = (f"{connection.start_element}.{connection.start_connector}"
+             f" -> {connection.end_element}.{connection.end_connector}")
+    for end, connector, kinds in ((connection.start_element, connection.start_connector, ("output",)),
+                                  (connection.end_element, connection.end_connector, ("input",))):
+        if end not in known:
+            raise SspError(f"{path.name}: connection {named} names unknown component {end!r}")
+        if known[end].connectors.get(connector) not in kinds:
+            raise SspError(f"{path.name}: connection {named}: {end} has no {kinds[0]} connector {connector!r}")
+    start_type = known[connection.start_element].types.get(connection.start_connector)
+    end_type = known[connection.end_element].types.get(connection.end_connector)
+    if start_type and end_type and start_type != end_type:
+        raise SspError(f"{path.name}: connection {connection.start_element}.{connection.start_connector}"
+                       f" ({start_type}) -> {connection.end_element}.{connection.end_connector} "
+                       f"({end_type}) connects different types")
+    return connection
+
+
+def _default_experiment(root: ET.Element) -> tuple[float, float | None, float | None]:
+    """Start time, stop time and fixed step of the SSD's DefaultExperiment (0, None, None without one)."""
     experiment = root.find("ssd:DefaultExperiment", NS)
     start, stop, step = 0.0, None, None
     if experiment is not None:
@@ -405,9 +432,7 @@ def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription
         fixed = experiment.find(".//osp:FixedStepAlgorithm", NS)
         if fixed is not None and fixed.get("baseStepSize"):
             step = float(fixed.get("baseStepSize"))
-    return SystemDescription(path=path, name=name or system.get("name"), components=components,
-                             connections=connections, start_time=start, stop_time=stop, step_size=step,
-                             scenario=chosen, scenarios=scenarios)
+    return start, stop, step
 
 
 def _check_ssd_2(path: Path, root: ET.Element) -> str:

@@ -55,10 +55,12 @@ CVODE_FUNCTIONS = (("core", "SUNContext_Create"), ("core", "SUNContext_Free"), (
                    ("core", "N_VGetArrayPointer"), ("core", "N_VDestroy"), ("cvode", "CVodeCreate"),
                    ("cvode", "CVodeInit"), ("cvode", "CVodeSStolerances"), ("cvode", "CVodeSetUserData"),
                    ("cvode", "CVodeSetMaxStep"), ("cvode", "CVodeSetMaxNumSteps"), ("cvode", "CVodeSetStopTime"),
-                   ("cvode", "CVodeSetNonlinearSolver"), ("cvode", "CVodeSetMaxHnilWarns"), ("cvode", "CVode"), ("cvode", "CVodeGetNumSteps"),
-                   ("cvode", "CVodeGetNumRhsEvals"), ("cvode", "CVodeFree"), ("cvode", "SUNNonlinSol_FixedPoint"),
+                   ("cvode", "CVodeSetNonlinearSolver"), ("cvode", "CVodeSetMaxHnilWarns"), ("cvode", "CVode"),
+                   ("cvode", "CVodeGetNumSteps"), ("cvode", "CVodeGetNumRhsEvals"), ("cvode", "CVodeFree"), ("cvode", "SUNNonlinSol_FixedPoint"),
                    ("core", "SUNNonlinSolFree"))
 MESSAGE_SIZE = 1024
+#: CVODE's steps between two output times at most: a loop that needs more has stalled (a failure, not a hang).
+MAX_STEPS_PER_OUTPUT = 50_000
 STATUS_DISCARD, STATUS_ERROR = 1, 2
 
 
@@ -275,7 +277,7 @@ def compiled_closed_loop(plant: PlantParameters | None = None, controller=None,
     rows = np.empty((n + 1, COLUMNS))
     counters = (ctypes.c_long * 2)()
     message = ctypes.create_string_buffer(MESSAGE_SIZE)
-    settings = Settings(rtol, atol, max_step, 50_000)
+    settings = Settings(rtol, atol, max_step, MAX_STEPS_PER_OUTPUT)
     d = ctypes.pointer(to_ctypes(disturbance)) if disturbance is not None else None
     status = library.closed_loop_solve(
         ctypes.byref(api), ctypes.byref(to_ctypes(plant)), ctypes.byref(controller_argument(controller)),
