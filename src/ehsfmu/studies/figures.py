@@ -28,6 +28,8 @@ edition; any edition's packages give the same table.
 """
 from __future__ import annotations
 
+import functools
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,6 +72,117 @@ def _pyplot():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
+
+
+#: Resolution of the PNGs [dots per inch]; the figures are laid out at it (see :func:`_place_axes`).
+DPI = 120
+#: Space around the axes' extents [inches]: tight_layout's default pad, 1.08 font sizes of 10 pt.
+_PAD = 1.08 * 10 / 72
+
+
+@dataclass(frozen=True)
+class _Margins:
+    """The part of a figure's layout that depends on the font sizes only [inches].
+
+    ``right``: right of the axes (the pad, and the last x tick label where it overhangs); ``bottom``:
+    below the bottom row (x tick labels, x label); ``top``: above the top row (its titles, a suptitle);
+    ``row_gap``: between rows. They are what tight_layout gives these figures (at every step and stop
+    tried); the space left of the axes depends on the data (the widths of the y tick labels) and is
+    measured per figure.
+    """
+
+    right: float
+    bottom: float = 0.583
+    top: float = 0.360
+    row_gap: float = 0.0
+
+
+def _place_axes(fig, margins: _Margins) -> None:
+    """Place the axes as ``fig.tight_layout()`` does, for a fraction of its cost.
+
+    tight_layout measures every artist of every axes (ticks, titles, legends at their best place)
+    and the drawing measures them all again: it was a third of a figure's time. Here the space
+    around the axes is fixed (:class:`_Margins`) but left of each column of axes, which is what its
+    y axis takes (tick labels, label, offset text) plus the pad, measured with the renderer the PNG
+    is drawn with, so the drawing reuses these text extents. A y offset text (``1e6``) beside a
+    title raises the title (matplotlib's rule): the space above that row grows by its height; every
+    other title is pinned where matplotlib puts it.
+    """
+    fig.set_dpi(DPI)
+    width, height = fig.get_size_inches()
+    rows, columns = fig.axes[0].get_subplotspec().get_gridspec().get_geometry()
+
+    def vertical(top, row_gap):
+        axes_height = (height - margins.bottom - top - (rows - 1) * row_gap) / rows
+        fig.subplots_adjust(bottom=margins.bottom / height, top=1 - top / height, hspace=row_gap / axes_height)
+
+    # first the heights: they set the y ticks, hence the widths of their labels
+    vertical(margins.top, margins.row_gap)
+    renderer = fig.canvas.get_renderer()
+    beside = [0.0] * columns  # what the y axes take left of each column [inches]
+    raised = [0.0] * rows  # how much a y offset text raises a title of each row [inches]
+    for ax in fig.axes:
+        spec = ax.get_subplotspec()
+        box = ax.yaxis.get_tightbbox(renderer)
+        if box is not None:
+            beside[spec.colspan.start] = max(beside[spec.colspan.start], (ax.bbox.x0 - box.x0) / fig.dpi)
+        offset = ax.yaxis.offsetText
+        if not ax.get_title():
+            continue
+        if offset.get_visible() and offset.get_text():
+            raised[spec.rowspan.start] = max(raised[spec.rowspan.start],
+                                             offset.get_window_extent(renderer).height / fig.dpi)
+        else:
+            # where matplotlib would place it (nothing above the axes), fixed: else the drawing measures
+            # the y axis once more for every title, to find it has no offset text (the titles here have
+            # the default properties, which set_title applies again)
+            ax.set_title(ax.get_title(), y=1.0)
+    if any(raised):
+        vertical(margins.top + raised[0], margins.row_gap + max(raised[1:], default=0.0))
+    left = beside[0] + _PAD
+    gap = max((b + _PAD for b in beside[1:]), default=0.0)
+    axes_width = (width - left - margins.right - (columns - 1) * gap) / columns
+    fig.subplots_adjust(left=left / width, right=1 - margins.right / width, wspace=gap / axes_width)
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+_MATHTEXT_POWER = re.compile(r"\$\\mathdefault\{(-?)(?:(\d+(?:\.\d+)?)\\times)?(\d+)\^\{(-?\d+)\}\}\$")
+_MATHTEXT_NUMBER = re.compile(r"\$\\mathdefault\{(-?\d+(?:\.\d+)?)\}\$")
+
+
+def _plain_label(label: str) -> str:
+    """A log axis's mathtext tick label as plain text: 10⁻⁵, −10², 2×10⁻¹, 0; any other label unchanged."""
+    if power := _MATHTEXT_POWER.fullmatch(label):
+        sign, coefficient, base, exponent = power.groups()
+        return (("\N{MINUS SIGN}" if sign else "") + (f"{coefficient}×" if coefficient else "") + base
+                + exponent.translate(_SUPERSCRIPT))
+    if number := _MATHTEXT_NUMBER.fullmatch(label):
+        return number.group(1).replace("-", "\N{MINUS SIGN}")
+    return label
+
+
+@functools.cache
+def _plain_log_formatter():
+    """matplotlib's formatter of log and symlog axes, its labels through :func:`_plain_label`.
+
+    matplotlib writes them as mathtext (``$\\mathdefault{10^{-5}}$``), whose parser costs about 10 ms
+    a label: most of the text time of the log figures. The same ticks are labelled, in the same places.
+    """
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    class PlainLogFormatter(LogFormatterSciNotation):
+        def __call__(self, x, pos=None):
+            return _plain_label(super().__call__(x, pos))
+
+    return PlainLogFormatter
+
+
+def _plain_log_labels(ax) -> None:
+    """Plain-text tick labels on ``ax``'s log or symlog y axis (:func:`_plain_log_formatter`)."""
+    formatter = _plain_log_formatter()
+    ax.yaxis.set_major_formatter(formatter())
+    if ax.get_yscale() == "log":  # as the log scale sets them; a symlog axis has no minor labels
+        ax.yaxis.set_minor_formatter(formatter())
 
 
 def _as_run(result):
@@ -209,11 +322,12 @@ class _Drawing:
     def label_h(self) -> str:
         return f"co-simulation, h = {self.step:g} s"
 
-    def save(self, fig, name: str) -> Path:
+    def save(self, fig, name: str, margins: _Margins) -> Path:
         plt = _pyplot()
         path = self.outdir / name
-        fig.tight_layout()
-        fig.savefig(path, dpi=120)
+        _place_axes(fig, margins)
+        # zlib level 1 rather than 6: PNGs about 12 % larger, written in half the time
+        fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": 1})
         plt.close(fig)
         return path
 
@@ -234,11 +348,12 @@ def _fig2(d: _Drawing) -> Path:
             observer = {"HOSMC": "HO", "PIOBC": "PIO"}[label]
             ax.semilogy(run["time"], np.maximum(np.abs(run["F"] - run["Fhat"]), 1e-13), color=colour,
                         label=f"{observer} ({label})")
+        _plain_log_labels(ax)
         ax.set(xlabel="t [s]", title=title)
         ax.legend()
     axes[0].set_ylabel("|F - F̂| [N]")
     fig.suptitle("Fig. 2: estimation error of F, HO vs PIO, r = 1200 + 200 sin 2t")
-    return d.save(fig, "fig2_estimation_error.png")
+    return d.save(fig, "fig2_estimation_error.png", _Margins(right=0.150, top=0.677))
 
 
 def _responses(d: _Drawing, scenario: str, name: str, title: str) -> Path:
@@ -257,7 +372,7 @@ def _responses(d: _Drawing, scenario: str, name: str, title: str) -> Path:
     axes[0][0].legend(loc="lower right", fontsize=8)
     for ax in axes[1]:
         ax.set_xlabel("t [s]")
-    return d.save(fig, name)
+    return d.save(fig, name, _Margins(right=0.262, row_gap=0.596))
 
 
 def _fig3(d: _Drawing) -> Path:
@@ -282,10 +397,12 @@ def _fig4(d: _Drawing) -> Path:
     axes[0].set_xlim(0, 2.0)
     axes[1].set(ylabel="e [N]", title=f"after 2 s, {d.label_h}")
     axes[1].set_yscale("symlog", linthresh=1.0)
+    _plain_log_labels(axes[1])
     axes[2].set(ylabel="e [N]", title="after 2 s, continuous", xlabel="t [s]")
     axes[2].set_yscale("symlog", linthresh=1e-6)
+    _plain_log_labels(axes[2])
     axes[0].legend(fontsize=8)
-    return d.save(fig, "fig4_tracking_error.png")
+    return d.save(fig, "fig4_tracking_error.png", _Margins(right=0.308, row_gap=0.596))
 
 
 def _fig5(d: _Drawing) -> Path:
@@ -298,7 +415,7 @@ def _fig5(d: _Drawing) -> Path:
         ax.set_xlim(0, 2.0)
     axes[0].legend(fontsize=8)
     axes[1].set_xlabel("t [s]")
-    return d.save(fig, "fig5_control_input.png")
+    return d.save(fig, "fig5_control_input.png", _Margins(right=0.308, row_gap=0.409))
 
 
 def _switching(d: _Drawing) -> Path:
@@ -320,12 +437,16 @@ def _switching(d: _Drawing) -> Path:
     zoom.set_ylim(lo - 0.1 * (hi - lo + 1e-9), hi + 0.1 * (hi - lo + 1e-9))
     zoom.set_title(f"zoom on {zoom_start:.2f}-{zoom_start + 0.05:.2f} s")
     full.legend(loc="upper right")
-    return d.save(fig, "switching_linear_vs_sign.png")
+    return d.save(fig, "switching_linear_vs_sign.png", _Margins(right=0.308, row_gap=0.793))
 
 
 #: Every figure by its drawing function, in the order of the files written.
 FIGURES = ("_fig2", "_fig3", "_fig6", "_fig4", "_fig5", "_switching", "_fig7", "_fig8", "_fig9",
            "_saturated", "_peaking", "_realistic_actuator")
+#: The same, the longest to draw first (as measured by ``benchmarks/bench_figures.py``, 0.9 s down to
+#: 0.25 s): handed out in this order, the workers finish within a short figure of each other.
+_LONGEST_FIRST = ("_realistic_actuator", "_fig9", "_fig8", "_fig2", "_fig4", "_fig6", "_fig7", "_fig3",
+                  "_saturated", "_peaking", "_fig5", "_switching")
 
 
 class _Shared:
@@ -342,15 +463,16 @@ def draw_figures(drawing: _Drawing, workers: int | None = None) -> list[Path]:
     """Draw every figure of :data:`FIGURES` on ``workers`` forked processes (they share ``drawing``)."""
     _pyplot()  # imported once, before the workers are forked
     _Shared.drawing = drawing
+    order = sorted(FIGURES, key=_LONGEST_FIRST.index)
     try:
-        outcomes = run_tasks([(_draw, (name,)) for name in FIGURES], workers, description="figures")
+        outcomes = dict(zip(order, run_tasks([(_draw, (name,)) for name in order], workers, description="figures")))
     finally:
         _Shared.drawing = None
-    failed = [(n, o) for n, o in zip(FIGURES, outcomes) if isinstance(o, Failed)]
+    failed = [(n, outcomes[n]) for n in FIGURES if isinstance(outcomes[n], Failed)]
     if failed:
         name, outcome = failed[0]
         raise RuntimeError(f"figure {name.lstrip('_')!r} failed: {outcome.error}")
-    return list(outcomes)
+    return [outcomes[name] for name in FIGURES]
 
 
 def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print,
@@ -429,7 +551,7 @@ def _realistic_actuator(d: _Drawing) -> Path:
     axes[2].set(ylabel="Vin [V]", xlabel="t [s]", ylim=(-30, 30))
     for ax in axes:
         ax.legend(fontsize=7, loc="upper right")
-    return d.save(fig, "realistic_actuator.png")
+    return d.save(fig, "realistic_actuator.png", _Margins(right=0.150, row_gap=0.289))
 
 
 def _pair(d: _Drawing, suffix: str):
@@ -449,11 +571,13 @@ def _fig7(d: _Drawing) -> Path:
     for eps, (cosim, cont) in eps_runs.items():
         for ax, run in zip(axes, (cont, cosim)):
             ax.semilogy(run["time"], np.maximum(np.abs(run["F"] - run["Fhat"]), 1e-16), label=f"ε = {eps:g} s")
+    for ax in axes:
+        _plain_log_labels(ax)
     axes[0].set(title="continuous", xlabel="t [s]", ylabel="|F - F̂| [N]")
     axes[1].set(title=label_h, xlabel="t [s]")
     axes[0].legend()
     fig.suptitle("Fig. 7: observer error of F, uncertain system (d1 = 10 cos t, d2 = 100 cos t), Γ = 1000 /s")
-    return d.save(fig, "fig7_estimation_error_eps.png")
+    return d.save(fig, "fig7_estimation_error_eps.png", _Margins(right=0.150, top=0.677))
 
 
 def _fig8(d: _Drawing) -> Path:
@@ -474,7 +598,7 @@ def _fig8(d: _Drawing) -> Path:
     axes[0][0].legend(loc="lower right")
     axes[1][0].set_xlabel("t [s]")
     axes[1][1].set_xlabel("t [s]")
-    return d.save(fig, "fig8_responses_gamma.png")
+    return d.save(fig, "fig8_responses_gamma.png", _Margins(right=0.262, row_gap=0.596))
 
 
 def _fig9(d: _Drawing) -> Path:
@@ -493,7 +617,7 @@ def _fig9(d: _Drawing) -> Path:
     axes[0][0].legend()
     axes[1][0].set_xlabel("t [s]")
     axes[1][1].set_xlabel("t [s]")
-    return d.save(fig, "fig9_tracking_error_gamma.png")
+    return d.save(fig, "fig9_tracking_error_gamma.png", _Margins(right=0.150, row_gap=0.596))
 
 
 def _saturated(d: _Drawing) -> Path:
@@ -518,7 +642,7 @@ def _saturated(d: _Drawing) -> Path:
     axes[3].set(ylabel="ŝ [N/s²]", xlabel="t [s]")
     for ax in axes[:3]:
         ax.legend(loc="upper right", fontsize=8)
-    return d.save(fig, "saturated_valve.png")
+    return d.save(fig, "saturated_valve.png", _Margins(right=0.150, row_gap=0.415))
 
 
 def _peaking(d: _Drawing) -> Path:
@@ -539,4 +663,4 @@ def _peaking(d: _Drawing) -> Path:
     for ax in axes:
         ax.legend(loc="upper right", fontsize=8)
     axes[0].set_xlim(0, 0.3)
-    return d.save(fig, "observer_peaking.png")
+    return d.save(fig, "observer_peaking.png", _Margins(right=0.308, row_gap=0.234))
