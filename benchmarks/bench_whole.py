@@ -47,7 +47,7 @@ def timed(command: str, cwd: Path, log: Path, check: bool = True) -> tuple[float
     started = time.perf_counter()
     with log.open("w") as out:
         status = subprocess.run(command, shell=True, cwd=cwd, stdout=out, stderr=subprocess.STDOUT,
-                                env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}).returncode
+                                env=dict(os.environ)).returncode
     wall = time.perf_counter() - started
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)

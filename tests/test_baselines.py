@@ -10,7 +10,7 @@ import scipy.linalg
 from scipy.integrate import solve_ivp
 
 from ehsfmu.models.backstepping import PIOBC, backstepping_control, error_matrix
-from ehsfmu.studies.continuous import simulate_closed_loop
+from ehsfmu.studies.continuous_compiled import solve_closed_loop
 from ehsfmu.models.integrators import rk4_advance
 from ehsfmu.studies.controllers import CONTROLLERS, controller_kind, kind_of_parameters
 from ehsfmu.studies.metrics import tracking_metrics
@@ -186,7 +186,7 @@ def continuous_runs():
     runs = {}
     for name, controller in (("HOSMC", ControllerParameters()), ("PIOBC", PIOBCParameters()),
                              ("PIOBC SI", PIOBCParameters(control_time_unit=1.0))):
-        sol = simulate_closed_loop(controller=controller, stop_time=6.0, output_step=1e-3)
+        sol = solve_closed_loop(controller=controller, stop_time=6.0, output_step=1e-3)
         runs[name] = (sol, tracking_metrics(sol.time, sol.reference[:, 0], sol.x[:, 0], sol.v_in))
     return runs
 
@@ -213,7 +213,7 @@ def test_continuous_piobc_at_the_default_time_unit_converges_sooner_than_hosmc_w
 
 def test_continuous_pi_and_the_sampled_pi_agree_as_the_step_shrinks():
     params = PIParameters()
-    sol = simulate_closed_loop(controller=params, stop_time=1.0, output_step=1e-4)
+    sol = solve_closed_loop(controller=params, stop_time=1.0, output_step=1e-4)
 
     errors = []
     for step in (4e-4, 2e-4, 1e-4):

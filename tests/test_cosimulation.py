@@ -11,6 +11,7 @@ import pytest
 
 from ehsfmu.fmi.pythonfmu_edition import FMU_SCRIPTS, PACKAGE, runtime_files
 from ehsfmu.studies.continuous import simulate_closed_loop
+from ehsfmu.studies.continuous_compiled import solve_closed_loop
 from ehsfmu.cosim.master import CoSimulation, CoSimulationError, ParameterError, gauss_seidel_order, simulate_ssp
 from ehsfmu.studies.metrics import total_variation
 from ehsfmu.models.parameters import PlantParameters
@@ -81,7 +82,7 @@ def test_fmus_run_where_only_fmpy_and_numpy_are_installed(built, tmp_path):
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     python = venv / "bin" / "python"
-    install = subprocess.run([str(python), "-m", "pip", "install", "-q", "fmpy", "numpy"],
+    install = subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-compile", "fmpy", "numpy"],
                              capture_output=True, text=True)
     if install.returncode != 0:
         pytest.skip(f"no package index reachable: {install.stderr.strip().splitlines()[-1:]}")
@@ -170,7 +171,7 @@ def test_cosimulation_error_converges_at_first_order(fig3_runs):
 
 def test_linear_switching_is_as_smooth_as_the_continuous_law(ssp, fig3_runs):
     plant, controller, reference, _ = scenario_parameters(ssp, "fig3")
-    continuous = simulate_closed_loop(plant, controller, reference, stop_time=5.0, output_step=1e-4)
+    continuous = solve_closed_loop(plant, controller, reference, stop_time=5.0, output_step=1e-4)
     cosim = fig3_runs[1e-4]
     tv_continuous = total_variation(continuous.v_in[continuous.time >= 2.0])
     tv_cosim = total_variation(cosim["controller.Vin"][cosim["time"] >= 2.0])

@@ -16,6 +16,7 @@ from ehsfmu.fmi.pythonfmu_edition import FMU_SCRIPTS, STATUS_LAYER_INNER
 from ehsfmu.cosim.libcosim_engine import libcosim_available, simulate_ssp_libcosim
 from ehsfmu.cosim.master import simulate_ssp
 from ehsfmu.cosim.ssp import read_ssp
+from sizes import sized
 
 pytestmark = pytest.mark.fmu
 
@@ -131,9 +132,10 @@ def test_get_and_set_fmu_state_rolls_back_every_internal_state(built, name):
 @pytest.mark.parametrize("stem", PACKAGES)
 def test_libcosim_runs_every_package_and_matches_the_jacobi_master(built, stem):
     package = built / "ssp" / f"{stem}.ssp"
-    stop = 5.0 if stem == "EHSForceControl" else 1.0
-    # Jacobi adds a step of delay in the loop; PIOBC diverges with it at the packages' 1e-4 s.
+    # Jacobi adds a step of delay in the loop; PIOBC diverges with it at the packages' 1e-4 s. The
+    # pythonfmu FMUs step in Python (~50 us a step in each engine): 1e4 steps of each at the reduced size.
     step = 2.5e-5 if stem == "EHSForceControl_PIOBC" else None
+    stop = sized(0.25 if stem == "EHSForceControl_PIOBC" else 1.0, 5.0 if stem == "EHSForceControl" else 1.0)
     ours = simulate_ssp(package, "fig3", stop=stop, step=step, algorithm="jacobi")
     theirs = simulate_ssp_libcosim(package, "fig3", stop=stop, step=step)
     assert theirs.dtype.names == ours.dtype.names

@@ -8,6 +8,7 @@ import pytest
 import scipy.linalg
 
 from ehsfmu.studies.continuous import simulate_closed_loop
+from ehsfmu.studies.continuous_compiled import solve_closed_loop
 from ehsfmu.models.control import HOSMC, sliding_mode_control, switching_term, valve_voltage
 from ehsfmu.models.integrators import rk4_advance
 from ehsfmu.studies.metrics import time_into_band, total_variation, tracking_metrics
@@ -267,8 +268,9 @@ def test_step_reference_starts_smooth_and_settles():
 @pytest.fixture(scope="module", params=[(1200.0, 200.0, 2.0), (1000.0, 300.0, 5.0)], ids=["fig3", "fig6"])
 def continuous(request):
     offset, amplitude, omega = request.param
-    return simulate_closed_loop(reference=ReferenceParameters(offset=offset, amplitude=amplitude,
-                                                              omega=omega), stop_time=10.0)
+    # the compiled solve of the same equations (test_continuous_compiled: equal to the scipy one on both)
+    return solve_closed_loop(reference=ReferenceParameters(offset=offset, amplitude=amplitude, omega=omega),
+                             stop_time=10.0)
 
 
 def test_continuous_loop_tracks_to_1e_3_newton(continuous):

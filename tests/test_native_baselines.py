@@ -35,6 +35,7 @@ from ehsfmu.models.parameters import (ActuatorParameters, PIOBCParameters, PIPar
 from ehsfmu.models.pi_control import PIForceController
 from ehsfmu.models.plant import ChamberVolumeError, Plant
 from ehsfmu.models.reference import reference_signal, sine_reference, step_reference
+from sizes import examples
 
 RTOL = 1e-12
 MESSAGE_SIZE = 1024
@@ -195,7 +196,7 @@ def estimates(draw, p: ActuatorParameters, fraction=0.99):
 
 # --- reference.c ------------------------------------------------------------------------------
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(t=st.floats(-10.0, 1e4), offset=forces, amplitude=forces, omega=st.floats(0.0, 1e3))
 def test_sine_reference_is_bit_identical(c, t, offset, amplitude, omega):
     out = D4()
@@ -203,7 +204,7 @@ def test_sine_reference_is_bit_identical(c, t, offset, amplitude, omega):
     assert_same(out, sine_reference(t, offset, amplitude, omega))
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(step_time=st.floats(0.0, 100.0), after=st.one_of(st.just(0.0), st.floats(-10.0, 10.0), st.floats(0.0, 1e-3)),
        offset=forces, amplitude=forces, bandwidth=st.floats(1e-3, 1e4))
 def test_step_reference_is_bit_identical_before_at_and_after_the_step(c, step_time, after, offset, amplitude,
@@ -217,7 +218,7 @@ def test_step_reference_is_bit_identical_before_at_and_after_the_step(c, step_ti
         assert tuple(out) == (offset, 0.0, 0.0, 0.0)
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(p=reference_parameters, t=st.floats(0.0, 100.0))
 def test_reference_signal_is_bit_identical_in_both_modes(c, p, t):
     out = D4()
@@ -239,7 +240,7 @@ def test_the_squares_are_libm_pow_as_in_python(c):
 
 # --- backstepping.c ---------------------------------------------------------------------------
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(p=piobc_parameters())
 def test_error_matrix_is_the_python_one(c, p):
     matrix = (D3 * 3)()
@@ -247,7 +248,7 @@ def test_error_matrix_is_the_python_one(c, p):
     assert [tuple(row) for row in matrix] == [tuple(row) for row in error_matrix(p)]
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(data=st.data(), p=piobc_parameters(), reference=references)
 def test_backstepping_control_is_bit_identical(c, data, p, reference):
     xhat = data.draw(estimates(p.nominal))
@@ -257,7 +258,7 @@ def test_backstepping_control_is_bit_identical(c, data, p, reference):
     assert same(u.value, backstepping_control(xhat, reference, p))
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(data=st.data(), p=piobc_parameters(), reference=references, beyond=st.floats(1.0, 3.0),
        side=st.sampled_from([0, 1]))
 def test_backstepping_control_fails_where_a_chamber_volume_vanishes(c, data, p, reference, beyond, side):
@@ -289,7 +290,7 @@ def _c_piobc_state(state: PIOBCState):
     return [*state.estimate, state.v_in, state.u_applied, state.measurement]
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(data=st.data(), p=piobc_parameters(), reference=references, measured=forces)
 def test_piobc_voltage_and_sample_are_bit_identical(c, data, p, reference, measured):
     """_voltage with the sign of xhat2 (retracting: u = gamma Vin) and the saturation, and sample."""
@@ -309,7 +310,7 @@ def test_piobc_voltage_and_sample_are_bit_identical(c, data, p, reference, measu
     assert_same(_c_piobc_state(state), _python_piobc_state(model))
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(p=piobc_parameters(), reference=references, measured=st.floats(-3000.0, 3000.0),
        steps=st.lists(st.floats(1e-6, 2e-3), min_size=1, max_size=8))
 def test_piobc_init_sample_and_advance_are_bit_identical(c, p, reference, measured, steps):
@@ -373,7 +374,7 @@ def _c_pi_state(state: PIState):
     return [state.integral, state.error, state.v_in, state.limited]
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(p=pi_parameters, integral=st.floats(-50.0, 50.0), error=forces)
 def test_pi_voltage_is_bit_identical_with_its_limit_flag(c, p, integral, error):
     v_in = D()
@@ -382,7 +383,7 @@ def test_pi_voltage_is_bit_identical_with_its_limit_flag(c, p, integral, error):
     assert same(v_in.value, expected[0]) and limited == expected[1]
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(p=pi_parameters, cycles=st.lists(st.tuples(forces, references, st.floats(1e-6, 1e-1)), min_size=1,
                                         max_size=30))
 def test_pi_sample_and_advance_are_bit_identical_with_saturation_and_anti_windup(c, p, cycles):
@@ -543,14 +544,14 @@ class ClosedLoop:
 step_sizes = st.one_of(st.sampled_from([1e-4, 1e-3, 2.5e-4]), st.floats(1e-5, 2e-3))
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=examples(30), deadline=None)
 @given(p=reference_parameters, start=st.floats(0.0, 10.0), h=st.floats(1e-4, 1e-1))
 def test_force_reference_fmu_runs_bit_identical(c, p, start, h):
     """200 steps of the TimeSignal: outputs at the start time, then at t + h after each step."""
     assert Twins(c, "ForceReference", p, start).run([h] * 200, None) == 200
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=examples(30), deadline=None)
 @given(p=pi_parameters, start=st.floats(0.0, 5.0), h=step_sizes, offset=st.floats(0.0, 2000.0),
        amplitude=st.floats(0.0, 500.0), closed=st.booleans())
 def test_pi_controller_fmu_runs_bit_identical(c, p, start, h, offset, amplitude, closed):
@@ -562,7 +563,7 @@ def test_pi_controller_fmu_runs_bit_identical(c, p, start, h, offset, amplitude,
     assert closed or steps == 200
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=examples(30), deadline=None)
 @given(p=piobc_parameters(spread=1.25), start=st.floats(0.0, 5.0), h=step_sizes, offset=st.floats(500.0, 1500.0),
        amplitude=st.floats(0.0, 300.0), closed=st.booleans())
 def test_piobc_controller_fmu_runs_bit_identical(c, p, start, h, offset, amplitude, closed):

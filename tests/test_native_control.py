@@ -27,6 +27,7 @@ from ehsfmu.models.parameters import ControllerParameters
 from ehsfmu.models.reference import sine_reference
 from native_hosmc import (D, D3, D4, FMU_PROTOTYPES, MESSAGE_SIZE, P_A, P_C, P_D, SIZE, STATUS,
                           HOSMCControllerInstance, actuators, assert_identical, bind, message_buffer, python_call)
+from sizes import examples
 
 
 
@@ -82,7 +83,7 @@ anything = st.floats(allow_nan=True, allow_infinity=True)
 
 # ---- observers.c ---------------------------------------------------------------------------
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(eps=st.floats(1e-6, 10.0), actuator=actuators)
 def test_observer_gains_are_bit_identical(c, eps, actuator):
     """theta of eq. (8) and theta_q of (34): exact ([3, 3, 1] is what numpy's solve gives)."""
@@ -94,7 +95,7 @@ def test_observer_gains_are_bit_identical(c, eps, actuator):
 
 
 @pytest.mark.parametrize("uncertain", [False, True], ids=["eq8", "eq34"])
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(data=st.data(), actuator=actuators, eps=st.floats(1e-4, 1.0), y=finite, u=st.floats(-50.0, 50.0))
 def test_observer_rhs_is_bit_identical(c, uncertain, data, actuator, eps, y, u):
     """Right-hand sides (8) and (34), exact; outside the force interval the same ChamberVolumeError text."""
@@ -114,7 +115,7 @@ def test_observer_rhs_is_bit_identical(c, uncertain, data, actuator, eps, y, u):
         assert message.value.decode() == expected
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(data=st.data(), actuator=actuators, time_unit=st.floats(1e-5, 1.0),
        proportional=st.tuples(*[st.floats(0.0, 10.0)] * 3), integral=st.tuples(*[st.floats(0.0, 1e5)] * 3),
        sigma=st.floats(-10.0, 10.0), y=finite, u=st.floats(-50.0, 50.0))
@@ -137,7 +138,7 @@ def test_pio_gains_and_rhs_are_bit_identical(c, data, actuator, time_unit, propo
 
 # ---- control.c: the law and its pieces -----------------------------------------------------
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(p=controllers(), s=st.one_of(anything, st.sampled_from([0.0, -0.0, 1e-300, -1e-300])))
 def test_switching_term_is_bit_identical(c, p, s):
     """w(s) of every switching law (linear, sign, saturation), exact, NaN and infinities included."""
@@ -147,7 +148,7 @@ def test_switching_term_is_bit_identical(c, p, s):
 
 
 @pytest.mark.parametrize("law", ["law", "x", "q"])
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(data=st.data(), p=controllers(), reference=references)
 def test_laws_are_bit_identical(c, law, data, p, reference):
     """Law (22) on z (_law), on xhat (sliding_mode_control) and (37) on qhat, with every switching law: exact."""
@@ -172,7 +173,7 @@ def test_laws_are_bit_identical(c, law, data, p, reference):
         assert message.value.decode() == expected
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(reference=references, dt=st.one_of(st.floats(0.0, 1e-2), st.floats(0.0, 10.0)))
 def test_predict_reference_is_bit_identical(c, reference, dt):
     out = D4()
@@ -180,7 +181,7 @@ def test_predict_reference_is_bit_identical(c, reference, dt):
     assert_identical(out, predict_reference(reference, dt))
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(p=controllers(), u=st.one_of(st.floats(-1e3, 1e3), anything),
        rate=st.one_of(st.floats(-1e4, 1e4), st.sampled_from([0.0, -0.0, -1e-300])))
 def test_valve_voltage_is_bit_identical(c, p, u, rate):
@@ -189,7 +190,7 @@ def test_valve_voltage_is_bit_identical(c, p, u, rate):
         assert_identical([c.valve_voltage(value, rate, to_ctypes(p))], [valve_voltage(value, rate, p)])
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(p=controllers(), estimate=st.tuples(finite, finite, finite))
 def test_estimate_in_x_is_bit_identical(c, p, estimate):
     out = D3()
@@ -288,7 +289,7 @@ def test_hosmc_fmu_runs_bit_identical_with_every_option(c, options, step, max_st
     assert run_both(c, params, step, 200, synthetic_inputs(1200.0, 200.0, 2.0, step))[0] == 200
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=examples(40), deadline=None)
 @given(params=controllers(eps=st.floats(5e-3, 5e-2), max_step=st.floats(2e-5, 2e-4), x0=st.floats(-2e3, 4e3)),
        step=st.floats(5e-5, 1e-3), offset=st.floats(0.0, 3000.0), amplitude=st.floats(0.0, 500.0),
        omega=st.floats(0.0, 20.0))

@@ -35,6 +35,7 @@ from ehsfmu.cosim.master import CoSimulationError, simulate_ssp
 from ehsfmu.cosim.ssp import read_ssp
 from ehsfmu.fmi.native_edition import build_native_fmu, compile_line, find_compiler, fmi_headers
 from ehsfmu.fmi.pythonfmu_edition import FMU_SCRIPTS
+from sizes import sized
 
 pytestmark = [pytest.mark.fmu, pytest.mark.skipif(find_compiler() is None, reason="no C compiler: no native edition")]
 
@@ -161,7 +162,8 @@ def _assert_alike(pythonfmu, native):
 @pytest.mark.parametrize("scenario", SCENARIOS)
 @pytest.mark.parametrize("stem", PACKAGES)
 def test_every_scenario_of_every_package_co_simulates_alike_in_both_editions(built, stem, scenario):
-    pythonfmu, native = (_run(_package(built, stem, edition), scenario, stop=1.0) for edition in EDITIONS)
+    stop = sized(0.25, 1.0)  # 2500 steps at the reduced size
+    pythonfmu, native = (_run(_package(built, stem, edition), scenario, stop=stop) for edition in EDITIONS)
     if isinstance(pythonfmu, CoSimulationError):
         # the reconstructed PIOBC drives its model of the HF plant into the chamber singularity
         assert isinstance(native, CoSimulationError), f"the native edition ran where pythonfmu failed: {pythonfmu}"
@@ -173,10 +175,10 @@ def test_every_scenario_of_every_package_co_simulates_alike_in_both_editions(bui
     _assert_alike(pythonfmu, native)
 
 
-def test_the_full_fig3_run_of_hosmc_is_alike_in_both_editions(built):
+def test_the_full_fig3_run_of_hosmc_is_bit_identical_in_both_editions(built):
     pythonfmu, native = (simulate_ssp(_package(built, edition=edition), "fig3") for edition in EDITIONS)
     assert len(native) == 100001  # the SSD's default experiment: 10 s at 1e-4 s
-    _assert_alike(pythonfmu, native)
+    assert pythonfmu.tobytes() == native.tobytes()  # bit for bit: the README's main job runs the native one
 
 
 # --- 2. the cross-check references ------------------------------------------------------------

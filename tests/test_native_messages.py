@@ -7,6 +7,7 @@ import struct
 
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
+from sizes import examples
 
 
 def _c_repr(lib, value: float) -> str:
@@ -16,7 +17,7 @@ def _c_repr(lib, value: float) -> str:
     return lib.repr_double(value, buffer).decode()
 
 
-@settings(max_examples=3000, deadline=None)
+@settings(max_examples=examples(3000), deadline=None)
 @given(value=st.floats(allow_nan=True, allow_infinity=True) | st.integers(-1074, 1023).map(lambda e: 2.0 ** e)
        | st.integers(0, 2 ** 64 - 1).map(lambda bits: struct.unpack("<d", struct.pack("<Q", bits))[0]))
 @example(value=2.0 ** -24)  # printf's round-half-even gives digits that do not read back: Python's neighbour
@@ -29,7 +30,7 @@ def test_repr_double_is_pythons_repr(native_models, value):
     assert _c_repr(native_models, value) == expected
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(value=st.floats(allow_nan=False), digits=st.sampled_from([3, 6]))
 def test_format_g_is_pythons_g(native_models, value, digits):
     native_models.format_g.restype = ctypes.c_char_p

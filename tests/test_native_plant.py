@@ -27,6 +27,7 @@ from ehsfmu.models.plant import (Plant, coupling_gains, g1, g2, plant_input, pre
                                  reduced_rhs)
 from ehsfmu.models.plant_hf import (PlantHF, _bulk_modulus, _valve_command, edge_coefficients, hf_rhs, orifice,
                                     rest_pressures)
+from sizes import examples
 
 OK, DISCARD, ERROR = 0, 1, 2
 D = ctypes.c_double
@@ -230,7 +231,7 @@ def plant_hf_parameters(draw):
 
 # ---- plant.c: actuator, eq. (4), eq. (1)-(3) ----
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(a=actuators)
 def test_gamma_and_force_limits_are_bit_identical(lib, a):
     limits = (D * 2)()
@@ -239,7 +240,7 @@ def test_gamma_and_force_limits_are_bit_identical(lib, a):
     assert_twin([lib.actuator_gamma(to_ctypes(a))], [a.gamma])
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(case=actuator_and_force())
 def test_coupling_gains_are_bit_identical_and_fail_with_the_python_message(lib, case):
     """Bit-identical g1, g2 inside the force limits; near and beyond them the same discard and message."""
@@ -294,13 +295,13 @@ def test_area_squares_are_libm_pow_as_in_python(lib):
             assert lib.coupling_gains(x1, to_ctypes(a), gains, message, MESSAGE) == OK
             assert_twin(gains, coupling_gains(x1, a))
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(a=actuators, v_in=voltages, rate=rates)
 def test_plant_input_is_bit_identical(lib, a, v_in, rate):
     assert_twin([lib.plant_input(v_in, rate, to_ctypes(a))], [plant_input(v_in, rate, a)])
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(case=actuator_and_force(), x2=rates, x3=st.floats(-1e5, 1e5), v_in=voltages, d1=disturbance1,
        d2=disturbance2)
 def test_reduced_rhs_is_bit_identical(lib, case, x2, x3, v_in, d1, d2):
@@ -312,7 +313,7 @@ def test_reduced_rhs_is_bit_identical(lib, case, x2, x3, v_in, d1, d2):
                         python_outcome(reduced_rhs, 0.0, (x1, x2, x3), v_in, a, d1, d2))
 
 
-@settings(max_examples=1000, deadline=None)
+@settings(max_examples=examples(1000), deadline=None)
 @given(case=actuator_and_position(), v=st.floats(-2.0, 2.0), P1=pressures, P2=pressures, v_in=voltages,
        d1=disturbance1, d2=disturbance2)
 def test_pressure_rhs_is_bit_identical(lib, case, v, P1, P2, v_in, d1, d2):
@@ -342,7 +343,7 @@ def test_pressure_rhs_zero_volume_that_passes_the_force_check_is_a_chamber_volum
     assert (status, message.value.decode()) == (DISCARD, text)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(a=actuators, L=st.floats(-0.2, 0.2), v=st.floats(-2.0, 2.0), P1=pressures, P2=pressures)
 def test_reduced_from_pressure_is_bit_identical(lib, a, L, v, P1, P2):
     x = (D * 3)()
@@ -352,7 +353,7 @@ def test_reduced_from_pressure_is_bit_identical(lib, a, L, v, P1, P2):
 
 # ---- plant.c: the stepping model ----
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(params=plant_parameters(), v_in=st.floats(-40.0, 40.0))
 def test_valve_voltage_is_bit_identical(lib, params, v_in):
     assert_twin([lib.plant_valve_voltage(to_ctypes(params), v_in)], [Plant(params).valve_voltage(v_in)])
@@ -362,7 +363,7 @@ def _inputs(k: int, amplitude: float, omega: float, offset: float) -> float:
     return offset + amplitude * math.sin(omega * k)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=examples(40), deadline=None)
 @given(params=plant_parameters(), step=st.sampled_from([1e-3, 5e-4, 2e-4, 1.5e-4, 1e-4, 3e-5]),
        amplitude=st.floats(0.0, 15.0), omega=st.floats(0.0, 1.0), offset=st.floats(-5.0, 5.0),
        d1=disturbance1, d2=disturbance2)
@@ -398,7 +399,7 @@ def _io(instance, names):
     return [getattr(instance.io, name) for name in names]
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=examples(30), deadline=None)
 @given(params=plant_parameters(), step=st.sampled_from([1e-3, 2e-4, 1e-4]), amplitude=st.floats(0.0, 15.0),
        omega=st.floats(0.0, 1.0), offset=st.floats(-5.0, 5.0), d1=disturbance1, d2=disturbance2)
 def test_ehsplant_fmu_publishes_what_the_python_adapter_publishes(lib, params, step, amplitude, omega, offset,
@@ -446,7 +447,7 @@ def invalid_initial_positions(draw):
     return a, L0
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(case=invalid_initial_positions())
 def test_ehsplant_initialize_checks_l0_with_the_python_message(lib, case):
     """PlantParameters.__post_init__'s L0 check: the same verdict (at the edges too) and the same ValueError text."""
@@ -475,14 +476,14 @@ def test_ehsplant_l0_message_text(lib):
 
 # ---- plant_hf.c ----
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(delta_p=st.one_of(st.floats(-1e8, 1e8), st.just(0.0), st.just(-0.0), st.floats(-1.0, 1.0)),
        laminar=scaled(1e5, 1e-6, 10.0))
 def test_orifice_is_bit_identical(lib, delta_p, laminar):
     assert_twin([lib.orifice(delta_p, laminar)], [orifice(delta_p, laminar)])
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(params=plant_hf_parameters())
 def test_rest_pressures_and_edge_coefficients_are_bit_identical(lib, params):
     rest, edges, message = (D * 2)(), (D * 4)(), ctypes.create_string_buffer(MESSAGE)
@@ -520,7 +521,7 @@ def test_a_vanishing_rest_pressure_drop_is_refused_with_both_pressures_named(lib
     assert (status, message.value) == (DISCARD, b"ZeroDivisionError: float division by zero")
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(params=plant_hf_parameters(), v_in=st.floats(-40.0, 40.0),
        pressure=st.one_of(pressures, st.just(0.0), st.just(-0.0), st.floats(-10.0, 10.0)))
 def test_valve_command_and_bulk_modulus_are_bit_identical(lib, params, v_in, pressure):
@@ -538,7 +539,7 @@ def hf_states(draw, params):
             draw(st.one_of(st.just(0.0), st.floats(-100.0, 100.0))))
 
 
-@settings(max_examples=1000, deadline=None)
+@settings(max_examples=examples(1000), deadline=None)
 @given(data=st.data(), v_in=voltages, d1=disturbance1, d2=disturbance2)
 def test_hf_rhs_is_bit_identical(lib, data, v_in, d1, d2):
     """hf_rhs on states across both chamber ends and both end stops, spool at and beyond its stroke:
@@ -568,7 +569,7 @@ def test_hf_rhs_message_text(lib):
         ("discard", message.value.decode())
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=examples(40), deadline=None)
 @given(params=plant_hf_parameters(), step=st.sampled_from([1e-3, 5e-4, 2e-4, 1e-4, 3e-5]),
        amplitude=st.floats(0.0, 15.0), omega=st.floats(0.0, 1.0), offset=st.floats(-5.0, 5.0),
        d1=disturbance1, d2=disturbance2)
@@ -620,7 +621,7 @@ def _plant_hf_instance(params: PlantHFParameters) -> EHSPlantHFInstance:
     return instance
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=examples(30), deadline=None)
 @given(params=plant_hf_parameters(), step=st.sampled_from([1e-3, 2e-4, 1e-4]), amplitude=st.floats(0.0, 15.0),
        omega=st.floats(0.0, 1.0), offset=st.floats(-5.0, 5.0), d1=disturbance1, d2=disturbance2)
 def test_ehsplanthf_fmu_publishes_what_the_python_adapter_publishes(lib, params, step, amplitude, omega, offset,
@@ -662,7 +663,7 @@ def hf_cross_field_cases(draw):
     return dict(actuator=a, Ps=Ps, Pt=Pt, L_min=L_min, L_max=L_max, L0=L0)
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(case=hf_cross_field_cases())
 def test_ehsplanthf_initialize_does_the_cross_checks_with_the_python_messages(lib, case):
     """PlantHFParameters.__post_init__: Ps > Pt, L_min/L_max inside the chambers, L0 between the stops;

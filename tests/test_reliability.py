@@ -20,6 +20,7 @@ from ehsfmu.models.observers import high_gain_observer_gains, high_gain_observer
 from ehsfmu.models.parameters import ActuatorParameters
 from ehsfmu.models.plant import plant_input, pressure_rhs, reduced_from_pressure, reduced_rhs
 from ehsfmu.cosim.ssp import SspError, read_ssp
+from sizes import examples
 
 
 #: The FMI 2.0 editions of the FMUs: the FMU-level tests below run on both, which must give the
@@ -535,7 +536,7 @@ actuators = st.builds(ActuatorParameters, **{n: _scaled(n) for n in
                                              ("beta_e", "K", "A1", "A2", "V01", "V02", "m", "c", "ks")})
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(p=actuators, fraction=st.floats(-0.95, 0.95), rate=st.floats(-2e4, 2e4),
        fh=st.floats(-2e4, 2e4), v_in=st.floats(-30, 30), d1=st.floats(-50, 50), d2=st.floats(-500, 500))
 def test_random_valid_states_give_finite_derivatives_and_both_models_agree(p, fraction, rate, fh, v_in, d1, d2):
@@ -554,7 +555,7 @@ def test_random_valid_states_give_finite_derivatives_and_both_models_agree(p, fr
     assert reduced_from_pressure(pressure_state, p) == pytest.approx(x, rel=1e-12, abs=1e-9)
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=examples(15), deadline=None)
 @given(error=st.tuples(st.floats(-100, 100), st.floats(-2000, 2000), st.floats(-100, 100)))
 def test_the_observer_error_decays_for_random_initial_errors(error):
     p = ActuatorParameters()

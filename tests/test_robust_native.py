@@ -27,6 +27,7 @@ from ehsfmu.models.plant import ChamberVolumeError, Plant
 from ehsfmu.models.reference import sine_reference
 from native_hosmc import (D, D3, D4, FMU_PROTOTYPES, MESSAGE_SIZE, P_A, P_C, P_D, SIZE, STATUS,
                           HOSMCControllerInstance, actuators, assert_identical, bind, message_buffer, python_call)
+from sizes import examples
 
 @pytest.fixture(scope="module")
 def c(native_models):
@@ -72,7 +73,7 @@ finite = st.floats(-1e6, 1e6)
 
 # ---- observers.c: the extended-state observer ---------------------------------------------------
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(actuator=actuators, eso_pole=st.floats(1e-3, 1e5), disturbance_pole=st.floats(1e-3, 1e5),
        chain=st.booleans())
 def test_extended_observer_gains_are_bit_identical(c, actuator, eso_pole, disturbance_pole, chain):
@@ -85,7 +86,7 @@ def test_extended_observer_gains_are_bit_identical(c, actuator, eso_pole, distur
 
 
 @pytest.mark.parametrize("uncertain", [False, True], ids=["eq8", "eq34"])
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(data=st.data(), actuator=actuators, gains=st.tuples(*[st.floats(-1e12, 1e12)] * 4), y=finite,
        u=st.floats(-50.0, 50.0), disturbance=st.floats(-1e9, 1e9))
 def test_extended_observer_rhs_is_bit_identical(c, uncertain, data, actuator, gains, y, u, disturbance):
@@ -105,7 +106,7 @@ def test_extended_observer_rhs_is_bit_identical(c, uncertain, data, actuator, ga
 
 # ---- control.c: surface, reference model, law -------------------------------------------------
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(p=controllers())
 def test_surface_gains_are_bit_identical(c, p):
     out, message = D3(), message_buffer()
@@ -113,13 +114,13 @@ def test_surface_gains_are_bit_identical(c, p):
     assert_identical(out, surface_gains(p))
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(model=st.tuples(finite, finite, finite), reference=references, a=st.floats(0.1, 100.0))
 def test_model_jerk_is_bit_identical(c, model, reference, a):
     assert_identical([c.model_jerk(D3(*model), D4(*reference), a)], [model_jerk(model, reference, a)])
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(data=st.data(), p=controllers(), reference=references, model=st.tuples(finite, finite, finite), y=finite,
        sigma=st.floats(-10.0, 10.0), disturbance=st.floats(-1e9, 1e9))
 def test_robust_law_is_bit_identical(c, data, p, reference, model, y, sigma, disturbance):
@@ -269,7 +270,7 @@ def test_variant_fmu_runs_bit_identical_with_every_option(c, options, step, max_
     assert run_both(c, params, step, 200, closed_loop_inputs(1200.0, 200.0, 2.0, step))[0] == 200
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=examples(40), deadline=None)
 @given(params=controllers(eps=st.floats(5e-3, 5e-2), max_step=st.floats(2e-5, 2e-4), x0=st.floats(-2e3, 4e3)),
        step=st.floats(5e-5, 1e-3), offset=st.floats(0.0, 3000.0), amplitude=st.floats(0.0, 500.0),
        omega=st.floats(0.0, 20.0), closed=st.booleans())

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ehsfmu.cosim.results import CsvSink, RowText, _powers_of_ten
+from sizes import examples
 
 
 @pytest.fixture(scope="module")
@@ -49,14 +50,14 @@ def test_exact_decimal_ties_fall_back_to_the_exact_rounding(compiled):
     assert bytes(compiled.format(rows)) == _python_text(rows)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(st.lists(st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True), min_size=1, max_size=60))
 def test_drawn_doubles(compiled, values):
     rows = _as_rows(values, width=3)
     assert bytes(compiled.format(rows)) == _python_text(rows)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(st.lists(st.integers(min_value=0, max_value=2 ** 64 - 1), min_size=1, max_size=60))
 def test_drawn_bit_patterns(compiled, patterns):
     values = [struct.unpack("<d", struct.pack("<Q", bits))[0] for bits in patterns]

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ehsfmu.studies.continuous import simulate_closed_loop
+from ehsfmu.studies.continuous_compiled import solve_closed_loop
 from ehsfmu.models.control import HOSMC, estimate_in_x, predict_reference, sliding_mode_control, sliding_mode_control_q
 from ehsfmu.models.disturbance import disturbance_signal
 from ehsfmu.cosim.master import simulate_ssp
@@ -17,8 +17,8 @@ DISTURBANCE = DisturbanceParameters()
 
 
 def _uncertain(**controller):
-    return simulate_closed_loop(controller=ControllerParameters(observer=1, **controller),
-                                disturbance=lambda t: disturbance_signal(t, DISTURBANCE), stop_time=6.0)
+    return solve_closed_loop(controller=ControllerParameters(observer=1, **controller), disturbance=DISTURBANCE,
+                             stop_time=6.0)
 
 
 def test_disturbances_are_those_of_eq_31():
@@ -64,8 +64,7 @@ def test_time_into_the_1_percent_band_shrinks_as_gamma_grows():
 
 
 def test_both_observers_keep_the_disturbed_continuous_loop_within_1_newton():
-    nominal = simulate_closed_loop(controller=ControllerParameters(observer=0),
-                                   disturbance=lambda t: disturbance_signal(t, DISTURBANCE), stop_time=6.0)
+    nominal = solve_closed_loop(controller=ControllerParameters(observer=0), disturbance=DISTURBANCE, stop_time=6.0)
     for run in (nominal, _uncertain()):
         assert np.abs(run.error[run.time >= 2.0]).max() < 1.0
 

@@ -65,8 +65,11 @@ def build(target: str, out: Path, clang: str, coverage: bool = False) -> Path:
               for p in sorted(generated.glob("*_model.c"))]
     units.append((HERE / f"fuzz_{target}.c", ()))
     for source, defines in units:
-        obj = out / f"{target}_{source.stem}.o"
-        _run([clang, "-c", *flags, *defines, str(source), "-o", str(obj)])
+        # the harness and the models are the same objects in every target: compiled once per build folder
+        own = source.stem.startswith("fuzz_")
+        obj = out / (f"{target}_{source.stem}.o" if own else f"common_{source.stem}.o")
+        if own or not obj.is_file():
+            _run([clang, "-c", *flags, *defines, str(source), "-o", str(obj)])
         objects.append(str(obj))
     binary = out / f"fuzz_{target}"
     _run([clang, *SANITIZE, *(COVERAGE if coverage else ()), *objects, "-o", str(binary), "-lm"])
@@ -151,6 +154,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="ehsfmu_fuzz_") as tmp:
         out = args.build or Path(tmp) / "build"
         out.mkdir(parents=True, exist_ok=True)
+        for stale in out.glob("common_*.o"):  # objects of an earlier run may be of other sources or flags
+            stale.unlink()
         for target in args.target or TARGETS:
             binary = build(target, out, clang, args.coverage)
             work = Path(tmp) / target
