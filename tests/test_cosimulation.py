@@ -178,8 +178,8 @@ def test_linear_switching_is_as_smooth_as_the_continuous_law(ssp, fig3_runs):
     assert abs(tv_cosim - tv_continuous) <= 0.2 * tv_continuous
 
 
-def test_sign_switching_chatters(ssp, fig3_runs):
-    sign = simulate_ssp(ssp, "fig3", {"controller.switching": 1, "controller.switching_gain": 5e6},
+def test_sign_switching_chatters(native_ssp, fig3_runs):
+    sign = simulate_ssp(native_ssp, "fig3", {"controller.switching": 1, "controller.switching_gain": 5e6},
                         step=1e-4, stop=5.0)
     assert _max_error(sign) < 50.0  # it still tracks
     steady = sign["time"] >= 2.0

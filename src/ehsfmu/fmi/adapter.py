@@ -60,6 +60,7 @@ class FmuVariables:
         self.failure = "not initialized"
         self.inputs: list[str] = []
         self.signals: list[str] = []
+        self.output_names: tuple[str, ...] = ()  # the signals that are not inputs, in order
         self.time = 0.0
         self.initialized = False
 
@@ -76,6 +77,8 @@ class FmuVariables:
         self.signals.append(name)
         if causality == "input":
             self.inputs.append(name)
+        else:
+            self.output_names += (name,)
         kind = Fmi2Causality.input if causality == "input" else Fmi2Causality.output
         extra = {"initial": Fmi2Initial.exact} if causality == "output" else {}
         self.slave.register_variable(Real(name, causality=kind, variability=Fmi2Variability.continuous,
@@ -206,12 +209,15 @@ class FmuVariables:
 
     def outputs(self) -> dict[str, float]:
         """The current values of the slave's outputs, by name."""
-        return {name: getattr(self.slave, name) for name in self.signals if name not in self.inputs}
+        slave = self.slave
+        return {name: getattr(slave, name) for name in self.output_names}
 
     def non_finite_output(self, time: float) -> str | None:
         """Why the outputs cannot be returned with OK (one that is not finite at ``time``), or None."""
-        for name, value in self.outputs().items():
-            if not math.isfinite(value):
+        slave, isfinite = self.slave, math.isfinite  # every doStep: no dict built here
+        for name in self.output_names:
+            value = getattr(slave, name)
+            if not isfinite(value):
                 return f"output {name} = {value!r} is not finite at t = {time!r} s (a numerical overflow)"
         return None
 
