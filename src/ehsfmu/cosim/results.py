@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ArraySink", "CsvSink", "RowText", "ParquetSink", "Decimated", "file_sink", "write_csv", "structured"]
+__all__ = ["ArraySink", "ColumnSink", "CsvSink", "RowText", "ParquetSink", "Decimated", "file_sink", "write_csv", "structured"]
 
 
 def structured(plain: np.ndarray, columns: list[str]) -> np.ndarray:
@@ -58,6 +58,38 @@ class ArraySink:
         else:
             plain = parts[0] if len(parts) == 1 else np.concatenate(parts)
         return structured(plain, self.columns)
+
+
+class ColumnSink:
+    """Keeps the columns ``names`` of every row consumed, each as one contiguous array (:attr:`values`).
+
+    For a run that needs a few signals whole and nothing else (a study's metrics, a figure's
+    curves): recording every connector of 1e5 rows costs about as much as the stepping.
+    ``capacity``: the number of rows the run gives (:attr:`~ehsfmu.cosim.master.TimeGrid.n` + 1).
+    """
+
+    def __init__(self, names, capacity: int):
+        self.names, self._capacity = tuple(names), int(capacity)
+
+    def open(self, columns) -> None:
+        missing = [name for name in self.names if name not in columns]
+        if missing:
+            raise ValueError(f"no column {', '.join(missing)} in this run")
+        self._index = [list(columns).index(name) for name in self.names]
+        self._data = np.empty((len(self.names), self._capacity))
+        self._filled = 0
+
+    def consume(self, steps, rows) -> None:
+        self._data[:, self._filled:self._filled + len(rows)] = rows[:, self._index].T
+        self._filled += len(rows)
+
+    def close(self) -> None:
+        pass
+
+    @property
+    def values(self) -> tuple:
+        """One array per name, of the rows consumed (up to a failure, if the run failed)."""
+        return tuple(self._data[:, :self._filled])
 
 
 class CsvSink:

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .controllers import kind_of_parameters
 from ..models.parameters import ControllerParameters, PlantParameters, ReferenceParameters
@@ -108,6 +107,8 @@ def simulate_closed_loop(plant: PlantParameters | None = None,
     rhs, initial = closed_loop_rhs(plant, controller, reference, disturbance, model)
     n = int(round(stop_time / output_step))
     time = np.arange(n + 1) * output_step
+    from scipy.integrate import solve_ivp  # here: 0.6 s of import that the compiled solves never need
+
     sol = solve_ivp(rhs, (0.0, time[-1]), initial, method=method, t_eval=time,
                     rtol=rtol, atol=atol, max_step=output_step if max_step is None else max_step)
     if not sol.success:

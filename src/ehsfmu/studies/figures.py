@@ -35,10 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cosim.master import CoSimulationError, simulate_ssp
+from ..cosim.master import CoSimulationError
+from ..cosim.results import ColumnSink
 from .continuous_compiled import solve_closed_loop
 from .metrics import markdown_table, tracking_metrics
-from .pool import Failed, run_tasks
+from .pool import Failed, prepared, run_tasks
 from .scenarios import scenario_parameters
 
 __all__ = ["write_figures", "figure_jobs", "run_jobs", "Job", "baseline_packages", "hf_packages", "BASELINES",
@@ -185,24 +186,31 @@ def _plain_log_labels(ax) -> None:
         ax.yaxis.set_minor_formatter(formatter())
 
 
-def _as_run(result):
-    """The signals the figures use, from a master result (NaN where a controller has no such output)."""
-    names = result.dtype.names
-
-    def column(name):
-        return result[name] if name in names else np.full(len(result), np.nan)
-
-    return {"time": result["time"], "r": result["reference.F_ref"], "F": result["plant.F"],
-            "Fhat": column("controller.xhat1"), "Vin": result["controller.Vin"],
-            "dF": result["plant.dF"], "dFhat": column("controller.xhat2"), "s": column("controller.s")}
+#: The signals the figures draw, by their name in a run, and the package's column of each
+#: (a controller without such an output gives NaN).
+SIGNALS = {"time": "time", "r": "reference.F_ref", "F": "plant.F", "Fhat": "controller.xhat1",
+           "Vin": "controller.Vin", "dF": "plant.dF", "dFhat": "controller.xhat2", "s": "controller.s"}
 
 
 def _cosim(ssp, scenario, step, stop, parameters=None):
-    """A co-simulation's signals; a failing run gives its rows up to the failure and the error."""
-    try:
-        return _as_run(simulate_ssp(ssp, scenario=scenario, parameters=parameters, step=step, stop=stop))
+    """A co-simulation's signals; a failing run gives its rows up to the failure and the error.
+
+    The run is on this process's prepared system of the package (:func:`~ehsfmu.studies.pool.prepared`:
+    opened once per worker) and keeps only the columns of :data:`SIGNALS`, whole.
+    """
+    system = prepared(ssp, scenario)
+    grid = system.grid(step, stop)
+    names = [column for column in SIGNALS.values() if column == "time" or column in system.columns]
+    signals = ColumnSink(names, grid.recorded)
+    failure = {}
+    try:  # the master's own result: its first and last rows only
+        system.run(parameters=parameters, step=step, stop=stop, output_interval=grid.n * grid.h, sinks=[signals])
     except CoSimulationError as error:
-        return {**_as_run(error.result), "failure": str(error), "failure_time": error.time}
+        failure = {"failure": str(error), "failure_time": error.time}
+    values = dict(zip(names, signals.values))
+    rows = len(values["time"])
+    return {key: values[column] if column in values else np.full(rows, np.nan)
+            for key, column in SIGNALS.items()} | failure
 
 
 def _continuous(ssp, scenario, stop, step, parameters=None):

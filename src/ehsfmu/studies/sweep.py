@@ -174,6 +174,7 @@ def build_study(ssp, scenario=None, grid=(), monte_carlo: int = 0, perturbations
 def run_one(ssp: str, scenario, overrides: dict, step, stop, package: bytes | None = None) -> dict:
     """Co-simulate one run on this process's prepared package; its metrics and status (never raises for a failed run)."""
     from ..cosim.master import CoSimulationError, ParameterError
+    from ..cosim.results import ColumnSink
     from ..cosim.ssp import SspError
     from .metrics import tracking_metrics
     from .pool import prepared
@@ -181,7 +182,7 @@ def run_one(ssp: str, scenario, overrides: dict, step, stop, package: bytes | No
     try:
         system = prepared(ssp, scenario, package)
         grid = system.grid(step, stop)
-        signals = _Signals(("time", "reference.F_ref", "plant.F", "controller.Vin"), grid.recorded)
+        signals = ColumnSink(("time", "reference.F_ref", "plant.F", "controller.Vin"), grid.recorded)
         # the run records its first and last rows only; the four signals of the metrics come whole from the sink
         system.run(parameters=dict(overrides), step=step, stop=stop, output_interval=grid.n * grid.h, sinks=[signals])
         metrics = tracking_metrics(*signals.values)
@@ -190,29 +191,6 @@ def run_one(ssp: str, scenario, overrides: dict, step, stop, package: bytes | No
         return {**{c: getattr(metrics, c) for c in METRIC_COLUMNS}, "status": "ok", "error": ""}
     except (CoSimulationError, ParameterError, SspError, ValueError, ArithmeticError) as error:
         return {**{c: math.nan for c in METRIC_COLUMNS}, "status": "failed", "error": " ".join(str(error).split())}
-
-
-class _Signals:
-    """A sink keeping the columns ``names`` of every row, each as one contiguous array (:attr:`values`)."""
-
-    def __init__(self, names, rows: int):
-        self.names, self._capacity = tuple(names), rows
-
-    def open(self, columns) -> None:
-        self._index = [list(columns).index(name) for name in self.names]
-        self._data = np.empty((len(self.names), self._capacity))
-        self._filled = 0
-
-    def consume(self, steps, rows) -> None:
-        self._data[:, self._filled:self._filled + len(rows)] = rows[:, self._index].T
-        self._filled += len(rows)
-
-    def close(self) -> None:
-        pass
-
-    @property
-    def values(self):
-        return tuple(self._data[:, :self._filled])
 
 
 def _row(index: int, overrides: dict, outcome: dict, names) -> dict:
