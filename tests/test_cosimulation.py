@@ -80,14 +80,16 @@ def test_plant_fmu_through_fmpy_equals_the_pure_model(built):
 
 def test_fmus_run_where_only_fmpy_and_numpy_are_installed(built, tmp_path):
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     python = venv / "bin" / "python"
-    install = subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-compile", "fmpy", "numpy"],
+    pip = [sys.executable, "-m", "pip", "--python", str(python)]  # this pip, acting on the new environment
+    # fmpy and what its simulate imports (not cmake, 89 MB, which only fmpy's builds from sources use)
+    install = subprocess.run([*pip, "install", "-q", "--no-compile", "--no-deps", "fmpy", "numpy", "lxml", "attrs"],
                              capture_output=True, text=True)
     if install.returncode != 0:
         pytest.skip(f"no package index reachable: {install.stderr.strip().splitlines()[-1:]}")
-    listed = subprocess.run([str(python), "-m", "pip", "list", "--format=freeze"], capture_output=True,
-                            text=True, check=True).stdout.lower()
+    listed = subprocess.run([*pip, "list", "--format=freeze"], capture_output=True, text=True,
+                            check=True).stdout.lower()
     assert "pythonfmu" not in listed and "scipy" not in listed and "ehsfmu" not in listed
     out = tmp_path / "controller.csv"
     run = subprocess.run([str(venv / "bin" / "fmpy"), "simulate", str(built / "fmus" / "HOSMCController.fmu"),

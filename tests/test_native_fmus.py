@@ -33,7 +33,8 @@ from ehsfmu.build import EDITIONS as EDITION_FOLDERS
 from ehsfmu.cosim.libcosim_engine import libcosim_available, simulate_ssp_libcosim
 from ehsfmu.cosim.master import CoSimulationError, simulate_ssp
 from ehsfmu.cosim.ssp import read_ssp
-from ehsfmu.fmi.native_edition import build_native_fmu, compile_line, find_compiler, fmi_headers
+from ehsfmu.fmi.native_edition import build_native_editions, build_native_fmu, compile_line, find_compiler, fmi_headers
+from ehsfmu.fmi.toolchains import HOST
 from ehsfmu.fmi.pythonfmu_edition import FMU_SCRIPTS
 from sizes import sized
 
@@ -519,9 +520,8 @@ def test_bad_calls_from_a_c_host_get_fmi2error_with_a_message_and_never_crash(un
 def sanitized(tmp_path_factory):
     """Every native FMU built with AddressSanitizer and UndefinedBehaviorSanitizer: {name: fmu}."""
     folder = tmp_path_factory.mktemp("native_asan")
-    with ThreadPoolExecutor(max_workers=min(len(NAMES), os.cpu_count() or 1)) as pool:
-        fmus = pool.map(lambda name: build_native_fmu(name, folder, 2, extra_flags=SANITIZE), NAMES)
-    return dict(zip(NAMES, fmus))
+    fmus = build_native_editions({2: folder}, SANITIZE, (HOST,))  # each C file compiled once, for all seven
+    return {fmu.stem: fmu for fmu in fmus}
 
 
 def _sanitizer_environment():
