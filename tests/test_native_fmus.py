@@ -33,7 +33,7 @@ from ehsfmu.build import EDITIONS as EDITION_FOLDERS
 from ehsfmu.cosim.libcosim_engine import libcosim_available, simulate_ssp_libcosim
 from ehsfmu.cosim.master import CoSimulationError, simulate_ssp
 from ehsfmu.cosim.ssp import read_ssp
-from ehsfmu.fmi.native_edition import build_native_editions, build_native_fmu, compile_line, find_compiler, fmi_headers
+from ehsfmu.fmi.native_edition import build_native_editions, compile_line, find_compiler, fmi_headers
 from ehsfmu.fmi.toolchains import HOST
 from ehsfmu.fmi.pythonfmu_edition import FMU_SCRIPTS
 from sizes import sized
