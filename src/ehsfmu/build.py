@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import tempfile
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from .cosim.ssp import pack_ssp
@@ -40,13 +41,16 @@ def build_all(root: Path, fmus_only: bool = False, out: Path | None = None, stat
     out = root if out is None else Path(out)
     fmu_dir, ssp_dir = out / "fmus", out / "ssp"
     fmu_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="ehsfmu_layer_") as tmp:
-        layer = compile_status_layer(Path(tmp)) if status_layer else None
-        built = [build_fmu(root / "fmus" / f"{name}.py", fmu_dir, layer) for name in FMU_SCRIPTS]
-    editions = ["pythonfmu"]
-    if native:
-        editions += _build_native(fmu_dir, built)
-    built += write_cross_check(fmu_dir / "cross-check")
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        # the reference results are Python work; the native builds mostly wait for the compilers
+        cross_check = pool.submit(write_cross_check, fmu_dir / "cross-check")
+        with tempfile.TemporaryDirectory(prefix="ehsfmu_layer_") as tmp:
+            layer = compile_status_layer(Path(tmp)) if status_layer else None
+            built = [build_fmu(root / "fmus" / f"{name}.py", fmu_dir, layer) for name in FMU_SCRIPTS]
+        editions = ["pythonfmu"]
+        if native:
+            editions += _build_native(fmu_dir, built)
+        built += cross_check.result()
     if not fmus_only:
         for edition in editions:
             target = ssp_dir / EDITIONS[edition]
