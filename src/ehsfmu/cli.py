@@ -260,9 +260,10 @@ def _plot(result, path: Path) -> None:
     if "controller.Vin" in names:
         axes[2].plot(time, result["controller.Vin"])
     axes[2].set(ylabel="Vin [V]", xlabel="t [s]")
-    fig.tight_layout()
+    # fixed margins (room for six-digit tick labels): tight_layout would draw the figure once more
+    fig.subplots_adjust(left=0.11, right=0.98, bottom=0.06, top=0.98, hspace=0.08)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, pil_kwargs={"compress_level": 1})  # fast zlib: the PNG is ~10 % larger
     plt.close(fig)
 
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import functools
 import re
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -281,8 +282,10 @@ def _run_job(job: Job) -> dict:
     return job.run()
 
 
-def run_jobs(jobs: dict[str, Job], workers: int | None = None, log=print) -> dict[str, dict]:
+def run_jobs(jobs: dict[str, Job], workers: int | None = None, log=print, on_done=None) -> dict[str, dict]:
     """Run ``jobs`` on ``workers`` local processes (default: one per core); the signals by name.
+
+    ``on_done(index, outcome)`` is called in this process as each run ends (see :func:`~ehsfmu.studies.pool.run_tasks`).
 
     Raises
     ------
@@ -292,7 +295,7 @@ def run_jobs(jobs: dict[str, Job], workers: int | None = None, log=print) -> dic
     # the continuous solves take longest: first, so that the workers finish together
     names = sorted(jobs, key=lambda name: (jobs[name].kind != "continuous", -jobs[name].stop))
     log(f"{len(names)} runs on {workers or 'all'} worker(s) ...")
-    outcomes = run_tasks([(_run_job, (jobs[n],)) for n in names], workers, description="figure runs")
+    outcomes = run_tasks([(_run_job, (jobs[n],)) for n in names], workers, on_done=on_done, description="figure runs")
     failed = [(n, o) for n, o in zip(names, outcomes) if isinstance(o, Failed)]
     if failed:
         name, outcome = failed[0]
@@ -493,7 +496,17 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
     outdir.mkdir(parents=True, exist_ok=True)
     baselines = baseline_packages(ssp)
     jobs = figure_jobs(ssp, step, stop)
-    runs = run_jobs(jobs, workers, log)
+    importer = threading.Thread(target=_pyplot, daemon=True)
+
+    def import_pyplot_meanwhile(index, outcome):
+        # once a run has ended every run worker is forked (a fork pool starts them all at once), so this
+        # process, idle while they run, imports matplotlib for the drawing then (about 1 s without bytecode)
+        if importer.ident is None:
+            importer.start()
+
+    runs = run_jobs(jobs, workers, log, on_done=import_pyplot_meanwhile)
+    if importer.ident is not None:
+        importer.join()  # before the drawing workers are forked: no import half done in them
     for name in ("HOSMC", *HF_VARIANTS, *BASELINES):
         run = runs[f"fig3 co-simulation, HF plant, {name}"]
         if "failure" in run:
