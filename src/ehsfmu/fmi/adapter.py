@@ -463,7 +463,7 @@ def release_shipped_package(script: str) -> list[str]:
         The module names forgotten.
     """
     folder = Path(script).resolve().parent
-    shipped = [name for name, module in sys.modules.items()
+    shipped = [name for name, module in list(sys.modules.items())  # a copy: another thread may import meanwhile
                if (name == "ehsfmu" or name.startswith("ehsfmu."))
                and _inside(getattr(module, "__file__", None), folder)]
     for name in shipped:

@@ -40,7 +40,7 @@ from ..cosim.master import CoSimulationError
 from ..cosim.results import ColumnSink
 from .continuous_compiled import solve_closed_loop
 from .metrics import markdown_table, tracking_metrics
-from .pool import Failed, prepared, run_tasks
+from .pool import Failed, default_workers, prepared, run_tasks
 from .scenarios import scenario_parameters
 
 __all__ = ["write_figures", "figure_jobs", "run_jobs", "Job", "baseline_packages", "hf_packages", "BASELINES",
@@ -501,7 +501,7 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
     def import_pyplot_meanwhile(index, outcome):
         # once a run has ended every run worker is forked (a fork pool starts them all at once), so this
         # process, idle while they run, imports matplotlib for the drawing then (about 1 s without bytecode)
-        if importer.ident is None:
+        if importer.ident is None and (workers or default_workers()) > 1:  # one worker: the runs are in this process
             importer.start()
 
     runs = run_jobs(jobs, workers, log, on_done=import_pyplot_meanwhile)
