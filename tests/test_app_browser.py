@@ -6,6 +6,7 @@ run in order on the same page. Short stop times where the assertion allows.
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import socket
@@ -177,7 +178,7 @@ def test_an_out_of_range_value_is_refused_and_the_plot_stays(browser):
     wait_for(lambda: not element(browser, "refusal", "controller.eps").text, what="the refusal to go")
 
 
-def test_pins_and_the_band(browser, root):
+def test_pins_and_the_band(browser, root, tmp_path):
     browser.find_element(By.ID, "pin").click()
     wait_for(lambda: "1 pinned" in text_of(browser, "pin-count"), what="the pin")
     metrics_before = text_of(browser, "metrics")
@@ -194,7 +195,10 @@ def test_pins_and_the_band(browser, root):
     browser.set_window_size(1500, 1500)  # tall enough for the band under the plot
     browser.execute_script("window.scrollTo(0, 0)")
     time.sleep(0.5)
-    browser.save_screenshot(str(root / "docs" / "tuning-page.png"))
+    # the docs' screenshot is refreshed only on request: a test run leaves the checkout as it was
+    refresh = os.environ.get("EHSFMU_REFRESH_SCREENSHOT") == "1"
+    shot = root / "docs" / "tuning-page.png" if refresh else tmp_path / "page.png"
+    assert browser.save_screenshot(str(shot)) and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     browser.set_window_size(1500, 1100)
     browser.find_element(By.ID, "clear-pins").click()
     wait_for(lambda: not any(n.startswith("pin") for n in trace_names(browser)), what="the pins to go")
