@@ -1,10 +1,11 @@
 """The fuzz targets of the native harness (tests/fuzz): a short run of each, clean.
 
 Each target is built with clang's libFuzzer, AddressSanitizer and UndefinedBehaviorSanitizer
-and runs for 5 s (20 s at the full size, tests/sizes.py) from the corpus kept in the repository, after the reproducers of past
-findings (tests/fuzz/regressions). Longer runs are ``tests/fuzz/run.py --seconds N`` (the
-corpus replay, which covers what earlier long runs found, is the first part of every run). A sanitizer report, a failed check of the target or a
-timeout fails the test with the finding's log.
+and runs for 5 s (20 s at the full size, tests/sizes.py) from the corpus kept in the repository,
+after the reproducers of past findings (tests/fuzz/regressions). Longer runs are
+``tests/fuzz/run.py --seconds N`` (the corpus replay, which covers what earlier long runs found, is
+the first part of every run). A sanitizer report, a failed check of the target or a timeout fails
+the test with the finding's log.
 """
 from __future__ import annotations
 
@@ -31,7 +32,8 @@ pytestmark = pytest.mark.skipif(find_tool("clang") is None,
 def fuzz_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("fuzz")
     run = subprocess.run([sys.executable, str(FUZZ / "run.py"), "--seconds", str(SECONDS), "--build",
-                          str(folder / "build"), "--artifacts", str(folder / "artifacts")], capture_output=True, text=True, timeout=900)
+                          str(folder / "build"), "--artifacts", str(folder / "artifacts")],
+                         capture_output=True, text=True, timeout=900)
     return run, folder
 
 
