@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ArraySink", "ColumnSink", "CsvSink", "RowText", "ParquetSink", "Decimated", "file_sink", "write_csv", "structured"]
+__all__ = ["ArraySink", "ColumnSink", "CsvSink", "RowText", "ParquetSink", "Decimated", "file_sink", "write_csv",
+           "structured"]
 
 
 def structured(plain: np.ndarray, columns: list[str]) -> np.ndarray:
