@@ -41,16 +41,14 @@ def build_all(root: Path, fmus_only: bool = False, out: Path | None = None, stat
     out = root if out is None else Path(out)
     fmu_dir, ssp_dir = out / "fmus", out / "ssp"
     fmu_dir.mkdir(parents=True, exist_ok=True)
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        # the reference results are Python work; the native builds mostly wait for the compilers
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        # the Python work (the pythonfmu edition, the reference results) beside the native builds, which
+        # mostly wait for the compilers
+        pythonfmu = pool.submit(_build_pythonfmu, root, fmu_dir, status_layer)
         cross_check = pool.submit(write_cross_check, fmu_dir / "cross-check")
-        with tempfile.TemporaryDirectory(prefix="ehsfmu_layer_") as tmp:
-            layer = compile_status_layer(Path(tmp)) if status_layer else None
-            built = [build_fmu(root / "fmus" / f"{name}.py", fmu_dir, layer) for name in FMU_SCRIPTS]
-        editions = ["pythonfmu"]
-        if native:
-            editions += _build_native(fmu_dir, built)
-        built += cross_check.result()
+        native_built: list[Path] = []
+        editions = ["pythonfmu", *(_build_native(fmu_dir, native_built) if native else [])]
+        built = [*pythonfmu.result(), *native_built, *cross_check.result()]
     if not fmus_only:
         for edition in editions:
             target = ssp_dir / EDITIONS[edition]
@@ -58,6 +56,13 @@ def build_all(root: Path, fmus_only: bool = False, out: Path | None = None, stat
             for ssd in sorted((root / "ssp").glob("*.ssd")):
                 built.append(pack_ssp(ssd, fmu_dir / EDITIONS[edition], target / ssd.with_suffix(".ssp").name))
     return built
+
+
+def _build_pythonfmu(root: Path, fmu_dir: Path, status_layer: bool) -> list[Path]:
+    """The pythonfmu edition's FMUs, with the status layer as their binary unless ``status_layer`` is False."""
+    with tempfile.TemporaryDirectory(prefix="ehsfmu_layer_") as tmp:
+        layer = compile_status_layer(Path(tmp)) if status_layer else None
+        return [build_fmu(root / "fmus" / f"{name}.py", fmu_dir, layer) for name in FMU_SCRIPTS]
 
 
 def _build_native(fmu_dir: Path, built: list[Path]) -> list[str]:
