@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import os
 
+_SIZE = os.environ.get("EHSFMU_TEST_SIZE", "reduced")
+if _SIZE not in ("reduced", "full"):
+    raise RuntimeError(f"EHSFMU_TEST_SIZE = {_SIZE!r}: allowed 'reduced' or 'full'")
 #: Whether the full sizes are asked for.
-FULL = os.environ.get("EHSFMU_TEST_SIZE", "reduced") == "full"
-if os.environ.get("EHSFMU_TEST_SIZE", "reduced") not in ("reduced", "full"):
-    raise RuntimeError(f"EHSFMU_TEST_SIZE = {os.environ['EHSFMU_TEST_SIZE']!r}: allowed 'reduced' or 'full'")
+FULL = _SIZE == "full"
 
 
 def sized(reduced, full):

@@ -71,6 +71,7 @@ class ColumnSink:
 
     def __init__(self, names, capacity: int):
         self.names, self._capacity = tuple(names), int(capacity)
+        self._data, self._filled = np.empty((len(self.names), 0)), 0  # no rows: a run that failed before any
 
     def open(self, columns) -> None:
         missing = [name for name in self.names if name not in columns]
