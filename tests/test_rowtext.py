@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+import os
+import shutil
 import struct
 
 import numpy as np
@@ -9,15 +11,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ehsfmu.cosim import stepper
 from ehsfmu.cosim.results import CsvSink, RowText, _powers_of_ten
 from sizes import examples
 
 
 @pytest.fixture(scope="module")
 def compiled() -> RowText:
+    # where a compiler exists and rowtext.c does not compile, RowText.create raises (an error here)
     text = RowText.create()
     if text.lib is None:
-        pytest.skip("no C compiler: the CSV text is Python's own")
+        assert stepper.find_compiler() is None or os.environ.get("EHSFMU_PYTHON_LOOP") is not None
+        pytest.skip("no C compiler (cc, gcc or $CC): the CSV text is Python's own")
     return text
 
 
@@ -110,3 +115,49 @@ def test_a_real_run_streams_the_text_of_the_python_writer(native_ssp, tmp_path, 
     sink.consume(np.arange(len(plain)), plain)
     sink.close()
     assert (tmp_path / "again.csv").read_bytes() == (tmp_path / "run.csv").read_bytes()
+
+
+# --- a compiler that fails is an error, no compiler at all is Python's text -------------------------
+
+@pytest.fixture
+def fresh_library(monkeypatch):
+    """This process's compiled library and formatter forgotten, so the next use builds them again."""
+    monkeypatch.setattr(stepper, "_LIBRARY", [])
+    monkeypatch.setattr(RowText, "_shared", [])
+    monkeypatch.delenv("EHSFMU_PYTHON_LOOP", raising=False)
+
+
+@pytest.mark.skipif(stepper.find_compiler() is None, reason="no C compiler")
+def test_rowtext_that_does_not_compile_is_an_error_with_the_compilers_message(fresh_library, monkeypatch,
+                                                                            tmp_path):
+    sources = []
+    for source in stepper.SOURCES:
+        copy = tmp_path / source.name
+        shutil.copy(source, copy)
+        sources.append(copy)
+    broken = tmp_path / "rowtext.c"
+    broken.write_text(broken.read_text() + "\n#error rowtext broken on purpose\n")
+    monkeypatch.setattr(stepper, "SOURCES", tuple(sources))
+    with pytest.raises(stepper.CompileError, match="rowtext broken on purpose") as raised:
+        RowText.create()
+    assert "did not compile" in str(raised.value) and str(broken) in str(raised.value)
+    sink = CsvSink(tmp_path / "run.csv")
+    with pytest.raises(stepper.CompileError, match="rowtext broken on purpose"):  # kept: no Python fallback
+        sink.open(["time", "x"])
+    sink._file.close()
+
+
+def test_without_any_compiler_the_text_is_pythons(fresh_library, monkeypatch):
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setattr(stepper.shutil, "which", lambda name, *args, **kwargs: None)
+    assert stepper.library() is None
+    text = RowText.create()
+    assert text.lib is None
+    rows = _as_rows(EDGES)
+    assert bytes(text.format(rows)) == _python_text(rows)
+
+
+def test_a_cc_that_cannot_be_run_is_an_error(fresh_library, monkeypatch, tmp_path):
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with pytest.raises(stepper.CompileError, match="no-such-cc.* cannot be run"):
+        RowText.create()

@@ -167,7 +167,11 @@ class RowText:
 
     @classmethod
     def create(cls) -> "RowText":
-        """The formatter of this process (the compiled one where :func:`ehsfmu.cosim.stepper.library` exists)."""
+        """The formatter of this process: the compiled one, or Python's where there is no C compiler.
+
+        Raises :class:`ehsfmu.cosim.stepper.CompileError` where a compiler exists and ``rowtext.c``
+        (or ``stepper.c``, the same library) does not compile with it: no silent fall-back.
+        """
         if not cls._shared:
             from . import stepper
 

@@ -5,7 +5,9 @@ costs about ten times the FMUs' own work (one ctypes call per FMI call, the inte
 between them). ``stepper.c`` is the same loop in C; the master hands it a block of
 steps and the sinks take the block as before. It is compiled on first use with the
 system C compiler (``$CC``, ``cc`` or ``gcc``) into a per-user cache; without a compiler
-the master keeps its Python loop.
+the master keeps its Python loop. Where there is a compiler the library must build: sources
+that do not compile (or a library that does not load) raise :class:`CompileError` with the
+compiler's message, never a silent fall-back to the Python loop.
 
 The compiled loop stops at a call that returns Discard, Error or Fatal; logged messages
 are read after each block. FMUs that report a failure only through their log (pythonfmu's
@@ -22,7 +24,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-__all__ = ["CompiledLoop", "library", "suits"]
+__all__ = ["CompiledLoop", "CompileError", "find_compiler", "library", "suits"]
 
 SOURCE = Path(__file__).resolve().parent / "stepper.c"
 #: Compiled into the same library: the CSV text of rows (:mod:`ehsfmu.cosim.results`).
@@ -58,45 +60,80 @@ def suits(descriptions) -> bool:
     return not any(str(d.generationTool or "").startswith("PythonFMU") for d in descriptions)
 
 
+def find_compiler() -> str | None:
+    """The system C compiler: ``$CC``, else ``cc``, else ``gcc``; None if there is none."""
+    return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+
+
+class CompileError(RuntimeError):
+    """The compiled loop did not build or load though a C compiler exists (the message holds the compiler's)."""
+
+
 def library():
-    """The compiled loop (compiled on first use), or None where there is no working C compiler."""
+    """The compiled loop (compiled on first use), or None where there is no C compiler.
+
+    ``EHSFMU_PYTHON_LOOP`` set also gives None (the Python loop, as asked).
+
+    Raises
+    ------
+    CompileError
+        Where a compiler exists but the sources do not compile with it, it cannot be run, or the
+        library built does not load. The failure is kept: later calls raise it again.
+    """
     if _LIBRARY:
+        if isinstance(_LIBRARY[0], CompileError):
+            raise _LIBRARY[0]
         return _LIBRARY[0]
-    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    path = None
-    if compiler is not None and os.environ.get("EHSFMU_PYTHON_LOOP") is None:
-        source = b"".join(path.read_bytes() for path in SOURCES)
-        digest = hashlib.sha256(source + " ".join(FLAGS).encode()).hexdigest()[:16]
-        cache = Path(tempfile.gettempdir()) / f"ehsfmu-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
-        path = cache / f"stepper-{digest}.so"
-        if not path.is_file():
-            path = _compile(compiler, cache, path)
-    lib = None
-    if path is not None:
-        lib = ctypes.CDLL(str(path))
-        lib.ehsfmu_step_block.restype = ctypes.c_long
-        lib.ehsfmu_step_block.argtypes = [ctypes.POINTER(_Instance), ctypes.c_size_t, ctypes.c_int,
-                                          ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_double,
-                                          ctypes.c_double, ctypes.c_long, ctypes.c_long, ctypes.POINTER(_Failure)]
-        lib.ehsfmu_rows_capacity.restype = ctypes.c_size_t
-        lib.ehsfmu_rows_capacity.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
-        lib.ehsfmu_format_rows.restype = ctypes.c_size_t
-        lib.ehsfmu_format_rows.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_size_t, ctypes.c_void_p,
-                                           ctypes.c_void_p]
+    compiler = find_compiler()
+    if compiler is None or os.environ.get("EHSFMU_PYTHON_LOOP") is not None:
+        _LIBRARY.append(None)
+        return None
+    try:
+        lib = _load(compiler)
+    except CompileError as error:
+        _LIBRARY.append(error)
+        raise
     _LIBRARY.append(lib)
     return lib
 
 
-def _compile(compiler: str, cache: Path, path: Path) -> Path | None:
+def _load(compiler: str):
+    """The library of :data:`SOURCES` built with ``compiler`` (from the cache if built before), loaded."""
+    source = b"".join(path.read_bytes() for path in SOURCES)
+    digest = hashlib.sha256(source + " ".join((compiler, *FLAGS)).encode()).hexdigest()[:16]
+    cache = Path(tempfile.gettempdir()) / f"ehsfmu-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
+    path = cache / f"stepper-{digest}.so"
+    if not path.is_file():
+        _compile(compiler, cache, path, SOURCES)
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError as error:
+        raise CompileError(f"the compiled step loop {path} does not load: {error}") from None
+    lib.ehsfmu_step_block.restype = ctypes.c_long
+    lib.ehsfmu_step_block.argtypes = [ctypes.POINTER(_Instance), ctypes.c_size_t, ctypes.c_int,
+                                      ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_double,
+                                      ctypes.c_double, ctypes.c_long, ctypes.c_long, ctypes.POINTER(_Failure)]
+    lib.ehsfmu_rows_capacity.restype = ctypes.c_size_t
+    lib.ehsfmu_rows_capacity.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
+    lib.ehsfmu_format_rows.restype = ctypes.c_size_t
+    lib.ehsfmu_format_rows.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_size_t, ctypes.c_void_p,
+                                       ctypes.c_void_p]
+    return lib
+
+
+def _compile(compiler: str, cache: Path, path: Path, sources) -> Path:
+    """Compile ``sources`` with ``compiler`` into ``path``; :class:`CompileError` with its message if it fails."""
     cache.mkdir(parents=True, exist_ok=True)
     partial = path.with_suffix(f".{os.getpid()}.tmp")
+    command = [compiler, *FLAGS, *map(str, sources), "-o", str(partial), "-lm"]
     try:
-        run = subprocess.run([compiler, *FLAGS, *map(str, SOURCES), "-o", str(partial), "-lm"], capture_output=True,
-                             text=True)
-    except OSError:
-        return None
+        run = subprocess.run(command, capture_output=True, text=True)
+    except OSError as error:
+        raise CompileError(f"the C compiler {compiler!r} cannot be run for the compiled step loop: {error}") from None
     if run.returncode != 0:
-        return None
+        partial.unlink(missing_ok=True)
+        raise CompileError(f"the compiled step loop did not compile ({' '.join(command)}):\n"
+                           f"{(run.stderr or run.stdout).strip()}")
     os.replace(partial, path)  # atomic: processes compiling at once all end with one good file
     return path
 
