@@ -89,7 +89,7 @@ def compile_status_layer(dest: Path, libpython: str | None = None, python: str |
     def quoted(text: str) -> str:
         return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
-    command = [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall",
+    command = [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-Werror",
                f"-I{Path(fmpy.__file__).parent / 'c-code'}",
                f"-DEHSFMU_LIBPYTHON={quoted(libpython)}", f"-DEHSFMU_LIBPYTHON_SONAME={quoted(soname)}",
                f"-DEHSFMU_PYTHON={quoted(python)}",

@@ -25,6 +25,32 @@
  *    if that is gone too, Python's own prefix and PYTHONPATH apply), so that its
  *    site-packages (numpy) are found. No LD_PRELOAD, no PYTHONPATH.
  *
+ * 4. Process exit. pythonfmu's binary keeps its interpreter state in a static
+ *    std::shared_ptr that two of its own exit routines release: the C++ static
+ *    destructor (registered with __cxa_atexit when the library loads) and an ELF
+ *    destructor, onLibraryUnload, that assigns nullptr to it. dlclose runs them in that
+ *    order reversed (ELF destructors, then __cxa_finalize), and that order is safe. But
+ *    the library never unloads (its STB_GNU_UNIQUE symbols make it NODELETE), so they
+ *    run at exit(), where glibc runs every __cxa_atexit handler first and the ELF
+ *    destructors afterwards from _dl_fini: onLibraryUnload then releases a shared_ptr
+ *    already destroyed, decrementing a use count inside the control block that the
+ *    destructor freed, i.e. malloc's free-list link of that chunk. A later free() that
+ *    walks the list aborts ("free(): corrupted unsorted chunks"): in practice the
+ *    close_units of numpy's bundled libgfortran, so only the FMUs that import numpy
+ *    abort, but every pythonfmu FMU corrupts the heap this way. This layer therefore
+ *    registers, right after loading pythonfmu's binary, an exit handler that runs that
+ *    binary's ELF destructors in the loader's order: exit handlers run last registered
+ *    first, so it runs before pythonfmu's static destructor, and __cxa_finalize (the
+ *    first destructor of the array, run last) then runs that destructor on a released
+ *    shared_ptr and unregisters it. When _dl_fini runs the same destructors again they
+ *    find nothing left to do (onLibraryUnload assigns nullptr to an empty shared_ptr,
+ *    crtstuff's destructor runs once). A host that unloads this layer runs the handler
+ *    at its dlclose instead.
+ *
+ * The interpreter this layer starts in a host without Python is never finalized:
+ * numpy cannot be initialized a second time in a process (a later instantiation would
+ * fail), and at exit finalizing would only release memory the process gives back.
+ *
  * After a discarded doStep, fmi2GetRealStatus(fmi2LastSuccessfulTime) returns the
  * step's start (nothing of the step was kept) and fmi2GetBooleanStatus(fmi2Terminated)
  * returns fmi2False.
@@ -35,6 +61,7 @@
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <link.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -176,6 +203,40 @@ static int start_python(void)
     return 1;
 }
 
+/* pythonfmu's binary, loaded once per process and never unloaded. */
+static void *inner_library;
+
+/* Runs pythonfmu's ELF destructors as dlclose would (the array from its end, then
+   DT_FINI), before exit() reaches pythonfmu's C++ static destructor (point 4 above). */
+static void finalize_inner(void)
+{
+    struct link_map *map = NULL;
+    if (inner_library == NULL || dlinfo(inner_library, RTLD_DI_LINKMAP, &map) != 0 || map == NULL) {
+        return;
+    }
+    ElfW(Addr) array = 0, fini = 0;
+    size_t size = 0;
+    for (const ElfW(Dyn) *entry = map->l_ld; entry->d_tag != DT_NULL; entry++) {
+        /* the loader keeps these two unrelocated: it adds l_addr when it calls them */
+        if (entry->d_tag == DT_FINI_ARRAY) {
+            array = entry->d_un.d_ptr;
+        } else if (entry->d_tag == DT_FINI_ARRAYSZ) {
+            size = entry->d_un.d_val;
+        } else if (entry->d_tag == DT_FINI) {
+            fini = entry->d_un.d_ptr;
+        }
+    }
+    if (array != 0) {
+        void (*const *functions)(void) = (void (*const *)(void))(map->l_addr + array);
+        for (size_t i = size / sizeof *functions; i-- > 0;) {
+            functions[i]();
+        }
+    }
+    if (fini != 0) {
+        ((void (*)(void))(map->l_addr + fini))();
+    }
+}
+
 static void load_inner(void)
 {
     Dl_info self;
@@ -195,6 +256,12 @@ static void load_inner(void)
     void *library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (library == NULL) {
         snprintf(load_error, sizeof load_error, "cannot load %s: %s", path, dlerror());
+        return;
+    }
+    /* after the dlopen, which registered pythonfmu's static destructor: ours runs first */
+    inner_library = library;
+    if (atexit(finalize_inner) != 0) {
+        snprintf(load_error, sizeof load_error, "cannot register the exit handler of %s", path);
         return;
     }
     inner.instantiate = resolve(library, "fmi2Instantiate");
