@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import ctypes
 import math
+import shutil
 import warnings
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from ehsfmu.fmi.native_edition import ctypes_structure, to_ctypes
+from ehsfmu.fmi import native_edition
+from ehsfmu.fmi.native_edition import NativeBuildError, ctypes_structure, to_ctypes
 from ehsfmu.models.control import HOSMC
 from ehsfmu.models.disturbance import disturbance_signal
 from ehsfmu.models.interfaces import failure_message
@@ -44,11 +46,19 @@ LOOPS = {
 }
 
 
+def _require_compiled_solve():
+    """Skips only where the compiled solve cannot exist (no C compiler, no SUNDIALS); a failed build raises."""
+    if not compiled.compiled_available():  # raises NativeBuildError where a compiler fails to build it
+        try:
+            compiled._loaded()
+        except compiled.CompiledSolverUnavailable as error:
+            pytest.skip(f"the compiled closed loop is not available here: {error}")
+
+
 @pytest.fixture(scope="module")
 def loop_library(tmp_path_factory):
     """The compiled loop with its functions' prototypes (skips without a compiler or SUNDIALS)."""
-    if not compiled.compiled_available():
-        pytest.skip("the compiled closed loop is not available here")
+    _require_compiled_solve()
     library = ctypes.CDLL(str(compiled.closed_loop_library(tmp_path_factory.mktemp("closed_loop"))))
     common = [P(ctypes_structure(PlantParameters)), P(compiled.ClosedLoopController)]
     library.closed_loop_rhs.argtypes = [D, P(D), *common, P(ctypes_structure(ReferenceParameters)),
@@ -252,14 +262,49 @@ def test_without_the_compiled_solve_figures_fall_back_to_scipy_with_one_warning(
 
 
 def test_no_compiler_and_no_sundials_are_reported_as_unavailable(monkeypatch, tmp_path):
-    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
-    with pytest.raises(compiled.CompiledSolverUnavailable, match="did not build"):
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setattr(native_edition.shutil, "which", lambda name, *args, **kwargs: None)
+    with pytest.raises(compiled.CompiledSolverUnavailable, match="no C compiler"):
         compiled.closed_loop_library(tmp_path / "cache")
+    monkeypatch.undo()
     real_find_spec = compiled.importlib.util.find_spec
     monkeypatch.setattr(compiled.importlib.util, "find_spec",
                         lambda name, *a: None if name == "sksundae" else real_find_spec(name, *a))
     with pytest.raises(compiled.CompiledSolverUnavailable, match="pip install scikit-sundae"):
         compiled._cvode_api()
+
+
+def test_a_cc_that_cannot_be_run_is_a_build_error_not_unavailable(monkeypatch, tmp_path):
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with pytest.raises(NativeBuildError, match="did not build.*no-such-cc"):
+        compiled.closed_loop_library(tmp_path / "cache")
+
+
+@pytest.fixture
+def broken_loop(monkeypatch, tmp_path):
+    """closed_loop.c with an ``#error`` at its end (a copy), the process's loaded library forgotten."""
+    copy = tmp_path / "closed_loop.c"
+    shutil.copy(compiled.SOURCES[0], copy)
+    copy.write_text(copy.read_text() + "\n#error closed loop broken on purpose\n")
+    monkeypatch.setattr(compiled, "SOURCES", (copy,))
+    monkeypatch.setenv("EHSFMU_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(compiled._Loaded, "state", None)
+    monkeypatch.setattr(compiled._Loaded, "failure", None)
+    monkeypatch.setattr(compiled._Warned, "fallback", False)
+    return copy
+
+
+@pytest.mark.skipif(native_edition.find_compiler() is None, reason="no C compiler")
+def test_a_loop_that_does_not_compile_is_an_error_with_the_compilers_message_not_a_fallback(broken_loop):
+    with pytest.raises(NativeBuildError, match="closed loop broken on purpose") as raised:
+        compiled.closed_loop_library()
+    assert "did not build" in str(raised.value) and str(broken_loop) in str(raised.value)
+    with pytest.raises(NativeBuildError, match="closed loop broken on purpose"):
+        compiled.compiled_available()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "fall back to scipy" warning: the error itself
+        with pytest.raises(NativeBuildError, match="closed loop broken on purpose"):
+            compiled.solve_closed_loop(stop_time=0.05)
 
 
 def test_the_library_is_built_once_per_set_of_sources(loop_library, tmp_path):
@@ -276,8 +321,7 @@ def test_every_continuous_solve_of_the_figures_matches_the_reference(native_ssp)
     from ehsfmu.studies.figures import CONTINUOUS_MAX_STEP, figure_jobs
     from ehsfmu.studies.scenarios import scenario_parameters
 
-    if not compiled.compiled_available():
-        pytest.skip("the compiled closed loop is not available here")
+    _require_compiled_solve()
     jobs = {name: job for name, job in figure_jobs(native_ssp, 1e-4, 1.0).items() if job.kind == "continuous"}
     assert len(jobs) == 12
     for name, job in jobs.items():

@@ -13,7 +13,10 @@ C too: no Python runs per evaluation or per output row.
 The scipy solve of the Python models (:func:`ehsfmu.studies.continuous.simulate_closed_loop`)
 stays the independent reference; :func:`solve_closed_loop` uses the compiled solve where it
 can and falls back to the reference, with one warning, where there is no C compiler or no
-SUNDIALS library. The disturbance-rejecting variants of HOSMC
+SUNDIALS library. Where there is a compiler the library must build: sources that do not
+compile with it, or a built library that does not load, raise
+:class:`~ehsfmu.fmi.native_edition.NativeBuildError` with the compiler's message (no
+fall-back). The disturbance-rejecting variants of HOSMC
 (``disturbance_rejection`` 1, 2) and the higher-fidelity plant have no compiled form: the
 reference solves them.
 
@@ -65,7 +68,11 @@ STATUS_DISCARD, STATUS_ERROR = 1, 2
 
 
 class CompiledSolverUnavailable(RuntimeError):
-    """The compiled solve cannot run here (no C compiler, no SUNDIALS library, or a failed build)."""
+    """The compiled solve cannot run here (no C compiler, no SUNDIALS library, no writable cache folder).
+
+    A build that fails with a compiler present is not this: it raises
+    :class:`~ehsfmu.fmi.native_edition.NativeBuildError`.
+    """
 
 
 class CvodeApi(ctypes.Structure):
@@ -114,7 +121,10 @@ def closed_loop_library(cache: Path | None = None) -> Path:
     Raises
     ------
     CompiledSolverUnavailable
-        Without a C compiler, or if the sources do not compile.
+        Without a C compiler, or if the cache folder cannot be written.
+    NativeBuildError
+        If a compiler exists and the sources do not compile with it (or it cannot be run): the
+        compiler's message, never a fall-back.
     """
     compiler = find_compiler()
     if compiler is None:
@@ -133,7 +143,7 @@ def closed_loop_library(cache: Path | None = None) -> Path:
                            extra_flags=("-fvisibility=default",), compiler=compiler)
             os.replace(built, target)  # atomic: concurrent builds leave one complete library
     except NativeBuildError as error:
-        raise CompiledSolverUnavailable(f"the compiled closed loop did not build: {error}") from None
+        raise NativeBuildError(f"the compiled closed loop did not build: {error}") from None
     except OSError as error:
         raise CompiledSolverUnavailable(f"cannot write the compiled closed loop to {folder}: {error}") from None
     return target
@@ -173,7 +183,8 @@ class _Loaded:
     """The compiled library and the SUNDIALS functions, loaded once per process."""
 
     state: tuple | None = None
-    failure: CompiledSolverUnavailable | None = None
+    #: why it cannot: CompiledSolverUnavailable (the callers may fall back) or NativeBuildError (they may not)
+    failure: Exception | None = None
 
 
 def _loaded():
@@ -182,13 +193,13 @@ def _loaded():
     if _Loaded.state is None:
         try:
             api, libraries = _cvode_api()
-            library = ctypes.CDLL(str(closed_loop_library()))
-        except CompiledSolverUnavailable as error:
+            try:
+                library = ctypes.CDLL(str(closed_loop_library()))
+            except OSError as error:  # built here, so it must load: an error, not a fall-back
+                raise NativeBuildError(f"cannot load the compiled closed loop: {error}") from None
+        except (CompiledSolverUnavailable, NativeBuildError) as error:
             _Loaded.failure = error
             raise
-        except OSError as error:
-            _Loaded.failure = CompiledSolverUnavailable(f"cannot load the compiled closed loop: {error}")
-            raise _Loaded.failure from None
         P = ctypes.POINTER
         library.closed_loop_solve.restype = ctypes.c_int
         library.closed_loop_solve.argtypes = [
@@ -201,7 +212,11 @@ def _loaded():
 
 
 def compiled_available() -> bool:
-    """Whether the compiled solve can run here (builds and loads it on the first call)."""
+    """Whether the compiled solve can run here (builds and loads it on the first call).
+
+    False without a C compiler or SUNDIALS; a build that fails with a compiler raises
+    :class:`~ehsfmu.fmi.native_edition.NativeBuildError`.
+    """
     try:
         _loaded()
     except CompiledSolverUnavailable:
