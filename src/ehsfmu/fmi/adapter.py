@@ -20,7 +20,11 @@ logged during the call:
 * fmi2Discard: a doStep whose model step failed numerically (for example the chamber
   volume singularity) or left an output that is not finite; the state stays at the
   step's start, so the importer may retry (a shorter step, other inputs) or restore a
-  saved FMU state. An output that is not finite at initialization is an fmi2Error.
+  saved FMU state, and the layer's fmi2Terminated is true (the FMU asks to end there).
+  The same step again from the same state (the same inputs and model state, a step at
+  least as long) is an fmi2Error: the models are deterministic, it would fail again,
+  and a host that retries it without end (fmpy's ``simulate_fmu`` did) is stopped.
+  An output that is not finite at initialization is an fmi2Error.
 
 Without the layer (pythonfmu's binary alone) the same messages are logged, and a
 refused doStep returns fmi2Discard.
@@ -63,6 +67,8 @@ class FmuVariables:
         self.output_names: tuple[str, ...] = ()  # the signals that are not inputs, in order
         self.time = 0.0
         self.initialized = False
+        #: (step size, inputs, model state) of the last discarded step, until a step succeeds.
+        self.discarded: tuple | None = None
 
     def interface(self, interface) -> None:
         """Register the signals, then the parameters, of an :class:`~ehsfmu.models.interfaces.Interface`."""
@@ -225,15 +231,34 @@ class FmuVariables:
         for name, value in values.items():
             setattr(self.slave, name, value)
 
-    def guarded_step(self, current_time: float, step_size: float, advance, undo=None) -> bool:
+    def guarded_step(self, current_time: float, step_size: float, advance, undo=None, state=None) -> bool:
         """One doStep: the checks of :meth:`begin_step`, ``advance()``, the FMU's new time.
 
         A failure of ``advance`` is logged, never raised (module docstring): an
         ``ArithmeticError`` (a numerical failure) at discard level, anything else at
-        error level; ``undo()`` then puts the model back at the step's start.
+        error level; ``undo()`` then puts the model back at the step's start. A step
+        that repeats the last discarded one (:meth:`repeats_discarded`) is refused at
+        error level without running the model.
+
+        Parameters
+        ----------
+        current_time, step_size : float
+            The doStep's arguments.
+        advance : callable
+            ``advance()`` steps the model and publishes its outputs.
+        undo : callable, optional
+            ``undo()`` puts the model back as it was before ``advance``.
+        state : object, optional
+            The model's state at the step's start, compared with ``==`` (its parts by
+            identity first, as Python's containers do): what the same step from the same
+            state means, with the inputs.
         """
         if not self.begin_step(current_time, step_size):
             return False
+        if self.discarded is not None and self.repeats_discarded(step_size, self._inputs(), state):
+            return self._refuse(f"doStep from t = {current_time!r} s by {step_size!r} s repeats a discarded step "
+                                "from the same state: the model cannot continue from here (a shorter step, other "
+                                "inputs or an earlier FMU state may)")
         outputs = self.outputs()
         try:
             advance()
@@ -241,18 +266,42 @@ class FmuVariables:
             if undo is not None:
                 undo()
             self.restore_outputs(outputs)
-            self.fail(error, Fmi2Status.discard if isinstance(error, ArithmeticError) else Fmi2Status.error)
+            numerical = isinstance(error, ArithmeticError)
+            self.discarded = (step_size, self._inputs(), state) if numerical else None
+            self.fail(error, Fmi2Status.discard if numerical else Fmi2Status.error)
             return False
         overflow = self.non_finite_output(current_time + step_size)
         if overflow is not None:  # never returned with OK: a numerical failure of the step
             if undo is not None:
                 undo()
             self.restore_outputs(outputs)
+            self.discarded = (step_size, self._inputs(), state)
             self.failure = overflow
             self.slave.log(overflow, Fmi2Status.discard)
             return False
+        self.discarded = None
         self.end_step(current_time, step_size)
         return True
+
+    def _inputs(self) -> tuple:
+        slave = self.slave  # the step does not change them: the same before and after advance()
+        return tuple(getattr(slave, name) for name in self.inputs)
+
+    def repeats_discarded(self, step_size: float, inputs: tuple, state) -> bool:
+        """Whether a step of ``step_size`` from ``inputs`` and ``state`` repeats the last discarded step.
+
+        The same step is one at least as long as the discarded one, with equal inputs and
+        model state (a discard puts the model back, so its start time is the FMU's time,
+        checked by :meth:`begin_step`). The models are deterministic: it would fail again.
+        A state that cannot be compared is taken as another state.
+        """
+        if self.discarded is None:
+            return False
+        discarded_step, discarded_inputs, discarded_state = self.discarded
+        try:
+            return bool(step_size >= discarded_step and inputs == discarded_inputs and state == discarded_state)
+        except Exception:  # no exception may reach pythonfmu (module docstring)
+            return False
 
     def initialized_outputs_finite(self, outputs: dict[str, float]) -> bool:
         """After initialization: False (outputs put back, the failure logged as an error) if one is not finite."""
@@ -328,6 +377,7 @@ class TimeSignal:
     def step(self, current_time: float, step_size: float) -> bool:
         if self.params is None:
             return self.variables.refuse_step()
+        # the outputs depend on the time and the fixed parameters only: no state to compare
         return self.variables.guarded_step(current_time, step_size, lambda: self._publish(current_time + step_size))
 
     def _publish(self, time: float) -> None:
@@ -381,7 +431,7 @@ class _ModelLife:
             model.__dict__.clear()
             model.__dict__.update(start)
 
-        return self.variables.guarded_step(current_time, step_size, advance, undo)
+        return self.variables.guarded_step(current_time, step_size, advance, undo, start)
 
 
 class SampledController(_ModelLife):

@@ -53,7 +53,12 @@
  *
  * After a discarded doStep, fmi2GetRealStatus(fmi2LastSuccessfulTime) returns the
  * step's start (nothing of the step was kept) and fmi2GetBooleanStatus(fmi2Terminated)
- * returns fmi2False.
+ * returns fmi2True, as the native harness does: the adapters discard a step only when
+ * the model failed numerically, which a shorter step only approaches (a chamber volume
+ * that vanishes), so the FMU asks the importer to end at the step's start (FMI 2.0
+ * section 4.2.3) rather than to retry. A host that retries anyway gets fmi2Error from
+ * the adapter for the same step from the same state. The request holds until a step
+ * succeeds, an FMU state is set, or the instance is reset or terminated.
  *
  * Build-time definitions: EHSFMU_LIBPYTHON (path of libpython), EHSFMU_LIBPYTHON_SONAME
  * (its soname), EHSFMU_PYTHON (path of the interpreter whose environment the FMU uses).
@@ -131,6 +136,7 @@ typedef struct {
     char **categories;              /* NULL: every category */
     fmi2Status worst_logged;        /* during the current call */
     fmi2Real last_successful_time;
+    fmi2Boolean terminate_requested; /* since the last discarded doStep */
 } Layer;
 
 static void *resolve(void *library, const char *name)
@@ -454,9 +460,22 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) { FORWARD(c, inner.enter
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) { FORWARD(c, inner.exitInitializationMode(INNER(c))); }
 
-fmi2Status fmi2Terminate(fmi2Component c) { FORWARD(c, inner.terminate(INNER(c))); }
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    if (c != NULL) {
+        ((Layer *)c)->terminate_requested = fmi2False;
+    }
+    FORWARD(c, inner.terminate(INNER(c)));
+}
 
-fmi2Status fmi2Reset(fmi2Component c) { FORWARD(c, inner.reset(INNER(c))); }
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    if (c != NULL) {
+        ((Layer *)c)->terminate_requested = fmi2False;
+        ((Layer *)c)->last_successful_time = 0.0;
+    }
+    FORWARD(c, inner.reset(INNER(c)));
+}
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
@@ -500,7 +519,14 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) { FORWARD(c, inner.getFMUstate(INNER(c), state)); }
 
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) { FORWARD(c, inner.setFMUstate(INNER(c), state)); }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
+{
+    /* another state: the step that failed from the former one may succeed from it */
+    if (c != NULL) {
+        ((Layer *)c)->terminate_requested = fmi2False;
+    }
+    FORWARD(c, inner.setFMUstate(INNER(c), state));
+}
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) { FORWARD(c, inner.freeFMUstate(INNER(c), state)); }
 
@@ -552,8 +578,15 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_communication_point, fmi
     if (layer->worst_logged > status) {
         status = layer->worst_logged;
     }
-    layer->last_successful_time = status <= fmi2Warning ? current_communication_point + communication_step_size
-                                                        : current_communication_point;
+    if (status <= fmi2Warning) {
+        layer->last_successful_time = current_communication_point + communication_step_size;
+        layer->terminate_requested = fmi2False;
+    } else if (status == fmi2Discard) {
+        /* the adapter discards only a step that starts at the FMU's time, and keeps nothing of it */
+        layer->last_successful_time = current_communication_point;
+        layer->terminate_requested = fmi2True;
+    }
+    /* fmi2Error: a refused step (the FMU's time is unchanged) or a failed one: as they were */
     return status;
 }
 
@@ -583,7 +616,7 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind kind, fmi2
 {
     Layer *layer = (Layer *)c;
     if (layer != NULL && kind == fmi2Terminated && value != NULL) {
-        *value = fmi2False;
+        *value = layer->terminate_requested;
         return fmi2OK;
     }
     FORWARD(c, inner.getBooleanStatus(INNER(c), kind, value));
