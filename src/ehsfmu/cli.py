@@ -1,4 +1,4 @@
-"""Command line: ``ehsfmu build | simulate | compare | sweep | figures | convergence | robustness``.
+"""Command line: ``ehsfmu build | simulate | compare | sweep | tune | figures | convergence | robustness | app``.
 
 Every user error (bad argument, unknown parameter, invalid value, missing or broken
 package, an FMU failing during the run) ends the program with exit status 2 (usage)
@@ -88,6 +88,25 @@ def _add_set(parser, help="override a parameter (repeatable)", metavar="COMPONEN
                         metavar=metavar, help=help)
 
 
+def _add_parameters(parser) -> None:
+    parser.add_argument("--parameters", type=Path, metavar="FILE.ssv",
+                        help="a parameter set of component.variable values (what tune --output writes), applied "
+                             "after the scenario and before --set")
+
+
+def _overrides(args) -> dict:
+    """``--parameters`` then ``--set``: the later wins. A bad parameter file is a usage error."""
+    from .cosim.ssp import SspError, read_parameter_file
+
+    values = {}
+    if getattr(args, "parameters", None) is not None:
+        try:
+            values = read_parameter_file(args.parameters)
+        except SspError as error:
+            raise UsageError(f"--parameters {error}") from None
+    return {**values, **dict(args.assignments)}
+
+
 def _add_workers(parser) -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="worker processes for the independent runs (default: one per core)")
@@ -111,6 +130,7 @@ def _add_run_commands(commands) -> None:
     simulate = commands.add_parser("simulate", help="co-simulate an SSP package")
     simulate.add_argument("ssp", type=Path, help="the .ssp package")
     simulate.add_argument("--scenario", help="scenario of the package (resources/<scenario>/*.ssv) to apply")
+    _add_parameters(simulate)
     _add_set(simulate)
     simulate.add_argument("--step", type=_positive, help="communication step [s] (default: the SSD's)")
     simulate.add_argument("--stop", type=_positive, help="stop time [s] (default: the SSD's)")
@@ -132,6 +152,7 @@ def _add_run_commands(commands) -> None:
     compare.add_argument("ssps", nargs="+", metavar="SSP[@component.param=value,...]",
                          help="the .ssp packages, each optionally with overrides of its own row")
     compare.add_argument("--scenario", help="scenario (resources/<scenario>/*.ssv) applied to every package")
+    _add_parameters(compare)
     _add_set(compare, help="override a parameter in every package (repeatable)")
     compare.add_argument("--step", type=_positive, help="communication step [s] (default: each SSD's)")
     compare.add_argument("--stop", type=_positive, help="stop time [s] (default: each SSD's)")
@@ -150,6 +171,7 @@ def _add_study_commands(commands) -> None:
     sweep.add_argument("--perturb", action="append", default=[], metavar="COMPONENT.PARAM=P%",
                        help="uniform relative perturbation of a parameter around its nominal value (repeatable)")
     sweep.add_argument("--seed", type=int, default=0, help="seed of the Monte-Carlo draws (default 0)")
+    _add_parameters(sweep)
     _add_set(sweep, help="a parameter held fixed in every run (repeatable)", metavar="COMPONENT.PARAM=V")
     where = sweep.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes")
@@ -158,6 +180,8 @@ def _add_study_commands(commands) -> None:
     sweep.add_argument("--stop", type=_positive, help="stop time [s] (default: the SSD's)")
     sweep.add_argument("--output", type=Path, required=True, help="results table (.csv, or .parquet with pyarrow)")
     sweep.add_argument("--plot", type=Path, help="PNG: heat map of a 2-D grid, or histograms of a Monte-Carlo study")
+
+    _add_tune_command(commands)
 
     figures = commands.add_parser("figures", help="write the paper's figures and the metrics table")
     figures.add_argument("--edition", choices=tuple(EDITION_FOLDERS), default="native",
@@ -189,6 +213,83 @@ def _add_study_commands(commands) -> None:
                      help="packages to serve (default: ssp/native/*.ssp)")
     app.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
     app.add_argument("--port", type=int, default=8050, help="port (default 8050)")
+
+
+def _add_tune_command(commands) -> None:
+    from .studies.tuning import DEFAULT_DRAWS, DEFAULT_TRIALS
+
+    tune = commands.add_parser("tune", help="tune parameters for the worst max |e| over a set of cases, without "
+                                            "chattering, failing or exceeding the valve's input range")
+    tune.add_argument("ssp", type=Path, help="the .ssp package")
+    tune.add_argument("--param", dest="bounds", action="append", default=[], metavar="COMPONENT.NAME=LOW:HIGH",
+                      help="a Real parameter to tune and its range (repeatable; log scale if LOW > 0 and "
+                           "HIGH/LOW >= 100)")
+    tune.add_argument("--step", dest="steps", action="append", type=_positive, default=[], metavar="H",
+                      help="communication step [s]; repeatable, every case runs at each (default: the SSD's)")
+    _add_set(tune, help="a parameter held fixed in every case (repeatable)", metavar="COMPONENT.PARAM=V")
+    tune.add_argument("--draws", type=int, default=DEFAULT_DRAWS,
+                      help=f"perturbed plants, the draws of ehsfmu robustness (default {DEFAULT_DRAWS})")
+    tune.add_argument("--seed", type=int, default=0, help="seed of the draws and of the optimizer (default 0)")
+    tune.add_argument("--trials", type=int, default=DEFAULT_TRIALS,
+                      help=f"at most this many points evaluated (default {DEFAULT_TRIALS})")
+    where = tune.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                       help="local worker processes (default: one per core)")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://host:8786")
+    tune.add_argument("--output", type=Path, metavar="TUNED.ssv", help="write the best set as an SSP parameter set")
+    tune.add_argument("--stop", type=_positive, help="stop time [s] (default: the SSD's)")
+    tune.add_argument("--window", type=_positive, default=2.0, help="start of the steady window [s] (default 2)")
+    realistic = tune.add_mutually_exclusive_group()
+    realistic.add_argument("--hf", type=Path, metavar="SSP",
+                           help="the realistic-actuator package (default: EHSForceControlHF<suffix>.ssp beside SSP)")
+    realistic.add_argument("--no-hf", action="store_true", help="no realistic-actuator cases")
+
+
+def _tune_plan(args):
+    """The cases and the ranges of ``tune``, checked before any run: a UsageError (exit 2) otherwise."""
+    from .cosim.master import ParameterError
+    from .cosim.ssp import SspError
+    from .studies.comparison import check_package
+    from .studies.tuning import TuningError, default_cases, parse_bound
+
+    if args.output is not None and (args.output.is_dir() or args.output.suffix.lower() != ".ssv"):
+        raise UsageError(f"--output {args.output}: name a file ending in .ssv (an SSP parameter set)")
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: allowed range >= 1")
+    try:
+        bounds = [parse_bound(text) for text in args.bounds]
+        if not bounds:
+            raise TuningError("nothing to tune: give at least one --param COMPONENT.NAME=LOW:HIGH")
+        if not check_package(args.ssp).is_file():
+            raise SspError(f"{args.ssp}: no such SSP file")
+        hf = False if args.no_hf else (args.hf if args.hf is not None else True)
+        return default_cases(args.ssp, args.draws, args.seed, hf), bounds
+    except (TuningError, ParameterError) as error:
+        raise UsageError(str(error)) from None
+
+
+def _tune(args) -> int:
+    from .cosim.master import ParameterError
+    from .studies.pool import release_prepared
+    from .studies.tuning import TuningError, results_table, tune, write_parameter_set
+
+    cases, bounds = _tune_plan(args)
+    try:
+        result = tune(cases, bounds, args.steps or (None,), _overrides(args), args.seed, args.trials, args.stop,
+                      args.window, args.workers, args.scheduler, progress_stream=sys.stderr)
+    except (TuningError, ParameterError) as error:
+        raise UsageError(str(error)) from None
+    finally:
+        release_prepared()
+    print(f"{args.ssp.name}: {len(cases)} cases, {result.trials} trials (differential evolution, seed {args.seed})")
+    print(results_table(result.evaluation, args.window), end="")
+    if not result.feasible:
+        print(f"ehsfmu tune: {result.infeasible_message()}", file=sys.stderr)
+        return 1
+    if args.output is not None:
+        print(write_parameter_set(args.output, result))
+    print(result.line())
+    return 0
 
 
 def _app(args) -> int:
@@ -298,7 +399,7 @@ def _simulate(args) -> int:
     from .studies.progress import progress_bar
 
     args.algorithm = args.algorithm or "gauss-seidel"
-    with CoSimulation(args.ssp, args.scenario, dict(args.assignments)) as cosim:
+    with CoSimulation(args.ssp, args.scenario, _overrides(args)) as cosim:
         grid = cosim.grid(args.step, args.stop, output_interval=args.output_interval)
         metrics = MetricsSink(window=args.window)
         sinks = [metrics] if metrics.applies(cosim.columns) else []
@@ -363,7 +464,7 @@ def _simulate_libcosim(args) -> int:
     if args.output_interval is not None:
         raise ValueError("--output-interval: the libcosim engine records every step")
     try:
-        result = simulate_ssp_libcosim(args.ssp, args.scenario, dict(args.assignments), step=args.step,
+        result = simulate_ssp_libcosim(args.ssp, args.scenario, _overrides(args), step=args.step,
                                        stop=args.stop)
     except CoSimulationError as error:
         if args.output is not None and error.result is not None:
@@ -398,7 +499,7 @@ def _compare(args) -> int:
         raise UsageError(f"--output {args.output}: is a folder; name a file (.csv, else markdown)")
     # a package that is missing or broken is a row with its error, as an FMU failing is
     rows = compare_systems(systems, args.scenario, step=args.step, stop=args.stop,
-                           overrides=dict(args.assignments), window=args.window,
+                           overrides=_overrides(args), window=args.window,
                            log=lambda m: print(m, file=sys.stderr))
     scenario = args.scenario or "of each package's SSD (its parameter bindings)"
     print(f"scenario {scenario}" + (f", h = {args.step:g} s" if args.step else ""))
@@ -429,7 +530,7 @@ def _sweep(args) -> int:
         grid = [parse_grid(text) for text in args.grid]
         study = build_study(args.ssp, args.scenario, grid, args.monte_carlo,
                             [parse_perturbation(text) for text in args.perturb], args.seed, args.step, args.stop,
-                            fixed=dict(args.assignments))
+                            fixed=_overrides(args))
     except (ParameterError, ValueError) as error:
         print(f"ehsfmu sweep: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 2
@@ -503,8 +604,9 @@ def main(argv=None) -> int:
     argv = _attach_negative_values(list(sys.argv[1:] if argv is None else argv))
     args = _build_parser().parse_args(argv)
     try:
-        return {"build": _build, "simulate": _simulate, "compare": _compare, "sweep": _sweep, "figures": _figures,
-                "convergence": _convergence, "robustness": _robustness, "app": _app}[args.command](args)
+        return {"build": _build, "simulate": _simulate, "compare": _compare, "sweep": _sweep, "tune": _tune,
+                "figures": _figures, "convergence": _convergence, "robustness": _robustness,
+                "app": _app}[args.command](args)
     except UsageError as error:
         print(f"ehsfmu {args.command}: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 2

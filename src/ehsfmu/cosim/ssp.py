@@ -39,7 +39,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 __all__ = ["SspError", "Connection", "Component", "SystemDescription", "SSP_VERSIONS", "SSP2_TYPES",
-           "pack_ssp", "read_ssp"]
+           "pack_ssp", "read_ssp", "read_parameter_file"]
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -265,6 +265,14 @@ def _read_parameter_values_2(archive_path: Path, resource: str) -> dict[str, tup
         raise SspError(f"{archive_path.name}: parameter set {resource} is not in the package") from None
     except ET.ParseError as error:
         raise SspError(f"{invalid}: {error}") from None
+    return _parameter_set_values(root, invalid)
+
+
+def _parameter_set_values(root: ET.Element, invalid: str) -> dict[str, tuple[str, str]]:
+    """The parameters of a parsed ``ssv:ParameterSet`` (SSP 1.0 or 2.0): ``{name: (type, value)}``.
+
+    ``invalid`` begins every error message (it names the file).
+    """
     if root.tag != f"{{{NS['ssv']}}}ParameterSet":
         raise SspError(f"{invalid}: its root is not an ssv:ParameterSet")
     if root.get("version") not in SSP_VERSIONS:
@@ -277,6 +285,42 @@ def _read_parameter_values_2(archive_path: Path, resource: str) -> dict[str, tup
             raise SspError(f"{invalid}: parameter {name!r} has {len(typed)} type elements, one is required")
         kind = typed[0].tag.split("}", 1)[1]
         values[name] = (_SSP1_NAMES.get(kind, kind), _required(typed[0], "value", f"{invalid}: parameter {name!r}"))
+    return values
+
+
+def read_parameter_file(path: str | Path) -> dict[str, str]:
+    """The values of a standalone SSV parameter set whose names are ``component.variable``.
+
+    The file is an ``ssv:ParameterSet`` of SSP 1.0 (or 2.0) holding values for any number of
+    components, each parameter named ``component.variable`` as ``--set`` names it (what
+    ``ehsfmu tune --output`` and the tuning page's export write). Returns
+    ``{"component.variable": value_text}`` in file order, the text as the file spells it (a run
+    converts it to the variable's FMI type, as it does a ``--set`` value).
+
+    Raises
+    ------
+    SspError
+        One line naming the file: missing or unreadable, not XML, not a parameter set of SSP 1.0 or
+        2.0, a parameter without exactly one typed value, or a name that is not ``component.variable``.
+    """
+    path = Path(path)
+    invalid = f"{path}: not a parameter set file"
+    try:
+        root = ET.fromstring(path.read_bytes())
+    except FileNotFoundError:
+        raise SspError(f"{path}: no such parameter set file") from None
+    except IsADirectoryError:
+        raise SspError(f"{path}: is a folder, not a parameter set file (.ssv)") from None
+    except OSError as error:
+        raise SspError(f"{path}: cannot be read: {error.strerror or error}") from None
+    except ET.ParseError as error:
+        raise SspError(f"{invalid}: not XML ({error})") from None
+    values = {}
+    for name, (_, value) in _parameter_set_values(root, invalid).items():
+        component, dot, variable = name.partition(".")
+        if not (dot and component and variable):
+            raise SspError(f"{path}: parameter {name!r} is not named component.variable")
+        values[name] = value
     return values
 
 

@@ -1,0 +1,803 @@
+r"""Tuning for the worst case: any parameters of any package, over a set of closed loops (``ehsfmu tune``).
+
+**Cases** (:class:`Case`, :func:`default_cases`). A case is a package, a scenario and the case's own
+values. By default: the scenarios fig3, fig6 and uncertain on the package; fig3 and fig6 on its
+realistic-actuator twin (:func:`hf_package`: ``EHSForceControl[_X].ssp`` →
+``EHSForceControlHF[_X].ssp`` beside it); and :data:`DEFAULT_DRAWS` perturbed plants on fig3: the
+seven plant parameters of :data:`ehsfmu.studies.robustness.PERTURBED`, each uniform within ±20 % of
+its nominal value, drawn by :func:`ehsfmu.studies.sweep.build_study` exactly as ``ehsfmu
+robustness`` draws them (the same seed gives the same plants). Every case runs at every step asked
+for (default: the package's step).
+
+**Objective.** The worst max :math:`|e|` after the window (2 s) over every case at every step.
+
+**Constraints**, per case and step (:attr:`CaseResult.violations`):
+
+- the run does not fail (an FMU error, a non-finite signal);
+- no chattering: :math:`TV(V_{in})` after the window is at most :data:`CHATTER_FACTOR` (1.5) times
+  the *reference's need* on that case (:func:`reference_need`, :func:`chatter_limit`);
+- :math:`\max|V_{in}|` over the run is within the valve's input range (:func:`valve_limit`: the
+  plant's ``valve_input_range`` on the realistic actuator, its ``Vmax`` on the paper's; 10 V in the
+  project's packages).
+
+The **reference's need** is the total variation after the window of the voltage that makes the
+nominal model (4) track the case's reference exactly (its inversion,
+:func:`ehsfmu.studies.robustness.inversion_total_variation`), sampled on the run's own grid, with
+the case's actuator parameters: the scenario's plant, a draw's perturbed plant, the realistic
+actuator's own :math:`\beta_e, K, A_1, A_2, V_{01}, V_{02}, m, c, k_s`. It is what any controller
+that tracks the reference must spend (18.5 V on fig3, 171 V on fig6 over 2-10 s); a voltage that
+varies far more than that is chattering.
+
+**Optimizer.** :func:`scipy.optimize.differential_evolution` on the box of the ``--param`` ranges:
+scipy is already a dependency; it is derivative-free and needs no smoothness (a worst case over
+cases is a maximum of non-smooth functions, a chattering or failing region a cliff); a bounded
+box is what it searches; it is seeded (``rng``), so the same seed gives the same trials; and it
+evaluates a whole generation at once (``vectorized``, ``updating="deferred"``), whose runs are
+spread over the workers. A parameter whose range has ``LOW > 0`` and ``HIGH / LOW >=``
+:data:`LOG_RATIO` (100) is searched on :math:`\log_{10}` (:class:`Bound`). ``trials`` bounds the
+number of points evaluated: the population (:data:`POPULATION_PER_PARAMETER` per parameter, fewer
+if the budget is small, at least 5) times the generations. No local polish (it would need
+gradients of a non-smooth function).
+
+**Constraint handling** by a penalty that ranks every infeasible point worse than every feasible
+one (:attr:`Evaluation.energy`): a feasible point scores its worst max :math:`|e|` (capped below
+:data:`INFEASIBLE`, 1e9 N, far above any force of the actuator), an infeasible one
+:data:`INFEASIBLE` plus its violation (each failed run :data:`FAILURE_VIOLATION`, each chattering or
+saturating run the logarithm of its excess over the limit), so that the search still moves
+towards feasibility where nothing is feasible yet.
+
+**Reported point.** The best values rounded to :data:`DIGITS` (6) significant digits, and run
+again at those digits (more digits if the rounding made the point infeasible), so that the printed
+worst case is what ``--set`` with the printed values gives, bit for bit.
+
+**Executors** (:class:`Runner`): this process (one worker), local worker processes forked once
+for the whole tuning (:func:`ehsfmu.studies.pool.fork_pool`), or a dask.distributed scheduler, to
+whose workers each package travels as bytes once. Every process prepares each package once
+(:func:`ehsfmu.studies.pool.prepared`: one :class:`~ehsfmu.cosim.prepared.PreparedSystem` per
+package, its scenarios sharing the instances), resets the instances between runs and keeps only
+the metrics (:class:`~ehsfmu.studies.metrics.MetricsSink`, the run recording its first and last
+rows only).
+"""
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from .pool import fork_pool, prepared
+
+__all__ = ["CHATTER_FACTOR", "DEFAULT_DRAWS", "DEFAULT_TRIALS", "SCENARIOS", "HF_SCENARIOS", "DRAW_SCENARIO",
+           "TuningError", "Case", "Bound", "CaseRun", "CaseResult", "Evaluation", "TuningResult", "Runner",
+           "parse_bound", "hf_package", "default_cases", "draw_cases", "reference_need", "chatter_limit",
+           "valve_limit", "plan_runs", "run_case", "evaluate", "tune", "results_table", "parameter_set_text",
+           "write_parameter_set"]
+
+#: The total variation of Vin allowed after the window, as a multiple of the reference's need.
+CHATTER_FACTOR = 1.5
+#: The scenarios of the default cases on the package, and on its realistic-actuator twin.
+SCENARIOS = ("fig3", "fig6", "uncertain")
+HF_SCENARIOS = ("fig3", "fig6")
+#: The scenario of the perturbed plants and the half-width of their uniform draws (``ehsfmu robustness``'s).
+DRAW_SCENARIO = "fig3"
+DRAW_FRACTION = 0.2
+#: Default number of perturbed plants: with the five scenario cases, 13 cases.
+DEFAULT_DRAWS = 8
+#: Default bound on the points the optimizer evaluates.
+DEFAULT_TRIALS = 300
+DEFAULT_WINDOW = 2.0
+#: A parameter whose range spans at least this ratio (and starts above 0) is searched on log10.
+LOG_RATIO = 100.0
+#: Significant digits of the reported values.
+DIGITS = 6
+#: The energy of an infeasible point, before its violation is added; feasible energies stay below it.
+INFEASIBLE = 1e9
+#: The violation counted for a failed run.
+FAILURE_VIOLATION = 100.0
+#: Members of the optimizer's population per tuned parameter (scipy's ``popsize``).
+POPULATION_PER_PARAMETER = 10
+_METRICS = ("max_error", "total_variation_vin", "peak_vin")
+
+
+class TuningError(ValueError):
+    """A tuning that cannot start: a bad range, a missing realistic-actuator package, a bad budget."""
+
+
+def _text(value) -> str:
+    """A value as ``--set`` and an SSV take it, reading back to the same number."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+# ---- cases -------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Case:
+    """One closed loop the tuned values must hold on: a package, a scenario and the case's own values.
+
+    ``overrides`` are the case's own parameters (a perturbed plant's values), ``{"component.name": value}``.
+    """
+
+    name: str
+    ssp: Path
+    scenario: str
+    overrides: dict = field(default_factory=dict, hash=False)
+
+    def parameters(self, fixed: dict | None = None, tuned: dict | None = None) -> dict:
+        """The parameters of a run: ``fixed`` (``--set``), then the case's own values, then ``tuned``."""
+        return {**(fixed or {}), **self.overrides, **(tuned or {})}
+
+    def simulate_arguments(self, fixed: dict | None = None, tuned: dict | None = None) -> list[str]:
+        """The ``ehsfmu simulate`` arguments that run this case with ``fixed`` and ``tuned`` (step and stop aside)."""
+        sets = [item for key, value in self.parameters(fixed, tuned).items() for item in ("--set", f"{key}={_text(value)}")]
+        return ["simulate", str(self.ssp), "--scenario", self.scenario, *sets]
+
+
+def hf_package(ssp) -> Path | None:
+    """The realistic-actuator twin of a project package: ``EHSForceControl[_X].ssp`` → ``EHSForceControlHF[_X].ssp``.
+
+    The twin's path beside ``ssp`` (whether it exists or not); None for a package of another name, or
+    one that already is a realistic-actuator package (``EHSForceControlHF...``).
+    """
+    ssp = Path(ssp)
+    stem, base = ssp.stem, "EHSForceControl"
+    if not stem.startswith(base) or stem.startswith(base + "HF"):
+        return None
+    return ssp.with_name(f"{base}HF{stem[len(base):]}{ssp.suffix}")
+
+
+def _realistic_package(ssp: Path, hf) -> Path | None:
+    """The package of the realistic-actuator cases: ``hf`` True → the twin (it must exist), False → none, a path → it."""
+    if hf is False or hf is None:
+        return None
+    if hf is not True:
+        if not Path(hf).is_file():
+            raise TuningError(f"--hf {hf}: no such SSP file")
+        return Path(hf)
+    twin = hf_package(ssp)
+    if twin is None:
+        if Path(ssp).stem.startswith("EHSForceControlHF"):
+            return None  # the package is the realistic actuator: its own cases are
+        raise TuningError(f"{Path(ssp).name}: no realistic-actuator package is known for this name; name one "
+                          "with --hf SSP, or tune without those cases with --no-hf")
+    if not twin.is_file():
+        raise TuningError(f"{Path(ssp).name}: its realistic-actuator package {twin} does not exist; build it "
+                          "(python build_fmu.py), name another with --hf SSP, or tune without it with --no-hf")
+    return twin
+
+
+def draw_cases(ssp, draws: int = DEFAULT_DRAWS, seed: int = 0, fraction: float = DRAW_FRACTION) -> list[Case]:
+    """``draws`` perturbed plants on :data:`DRAW_SCENARIO`: the draws of ``ehsfmu robustness`` with the same seed."""
+    from .robustness import PERTURBED
+    from .sweep import build_study
+
+    if draws < 0:
+        raise TuningError(f"--draws {draws}: allowed range >= 0")
+    if not draws:
+        return []
+    study = build_study(ssp, DRAW_SCENARIO, monte_carlo=draws, seed=seed,
+                        perturbations=[(f"plant.{name}", fraction) for name in PERTURBED])
+    return [Case(f"draw {index}", Path(ssp), DRAW_SCENARIO, run) for index, run in enumerate(study.runs)]
+
+
+def default_cases(ssp, draws: int = DEFAULT_DRAWS, seed: int = 0, hf=True) -> list[Case]:
+    """The default cases of ``ehsfmu tune`` (module docstring).
+
+    Parameters
+    ----------
+    ssp : path
+        The package to tune.
+    draws, seed : int
+        The number of perturbed plants and the seed of their draws.
+    hf : bool or path
+        True: the realistic-actuator cases on :func:`hf_package` (:class:`TuningError` if it is
+        missing); False: none; a path: that package.
+    """
+    ssp = Path(ssp)
+    cases = [Case(scenario, ssp, scenario) for scenario in SCENARIOS]
+    twin = _realistic_package(ssp, hf)
+    if twin is not None:
+        cases += [Case(f"HF {scenario}", twin, scenario) for scenario in HF_SCENARIOS]
+    return cases + draw_cases(ssp, draws, seed)
+
+
+# ---- what a case allows -------------------------------------------------------------------------
+
+
+def _case_values(case: Case, fixed: dict | None) -> dict:
+    """Every parameter of the case's components as its runs use them (before any tuned value), by ``component.name``."""
+    system = prepared(case.ssp, case.scenario)
+    values = {tunable.key: tunable.value for tunable in system.tunables}
+    values.update(system.check(case.parameters(fixed)))
+    return values
+
+
+def _component(values: dict, component: str, case: Case) -> dict:
+    found = {key.split(".", 1)[1]: value for key, value in values.items() if key.split(".", 1)[0] == component}
+    if not found:
+        raise TuningError(f"{case.ssp.name}: no component {component!r}, which the reference's need is computed from")
+    return found
+
+
+@functools.lru_cache(maxsize=256)
+def _inversion_variation(reference, actuator, window: float, stop: float, step: float) -> float:
+    from .robustness import inversion_total_variation
+
+    return inversion_total_variation(reference, actuator, window=window, stop=stop, step=step)[0]
+
+
+def reference_need(case: Case, step: float | None = None, stop: float | None = None,
+                   window: float = DEFAULT_WINDOW, fixed: dict | None = None) -> float:
+    """The reference's need on ``case``: the total variation after ``window`` of the voltage inverting the nominal model.
+
+    The voltage that makes the model (4) with the case's actuator parameters (its scenario, ``fixed``,
+    its own values: a perturbed plant's, or the realistic actuator's) track the case's reference
+    exactly, sampled on the grid of the case's runs (``step`` and ``stop``, default the package's).
+    """
+    from ..models.parameters import ActuatorParameters, ReferenceParameters
+    from .scenarios import dataclass_with
+
+    values = _case_values(case, fixed)
+    reference = dataclass_with(ReferenceParameters, _component(values, "reference", case))
+    actuator = dataclass_with(ActuatorParameters, _component(values, "plant", case))
+    grid = prepared(case.ssp, case.scenario).grid(step, stop)
+    return _inversion_variation(reference, actuator, float(window), grid.stop, grid.h)
+
+
+def chatter_limit(case: Case, step: float | None = None, stop: float | None = None,
+                  window: float = DEFAULT_WINDOW, fixed: dict | None = None) -> float:
+    """The largest total variation of Vin after ``window`` that is not chattering: 1.5 × :func:`reference_need`."""
+    return CHATTER_FACTOR * reference_need(case, step, stop, window, fixed)
+
+
+def valve_limit(case: Case, fixed: dict | None = None) -> float:
+    """The valve's input range [V] on ``case``: ``plant.valve_input_range`` (realistic actuator), else ``plant.Vmax``."""
+    values = _case_values(case, fixed)
+    for key in ("plant.valve_input_range", "plant.Vmax"):
+        if key in values:
+            return float(values[key])
+    raise TuningError(f"{case.ssp.name}: the plant has neither valve_input_range nor Vmax, the valve's input range")
+
+
+@dataclass(frozen=True)
+class CaseRun:
+    """A case at one communication step, with the limits its runs are held to."""
+
+    case: Case
+    step: float
+    stop: float
+    chatter_limit: float
+    valve_limit: float
+
+
+def plan_runs(cases, steps=(None,), stop: float | None = None, window: float = DEFAULT_WINDOW,
+              fixed: dict | None = None) -> list[CaseRun]:
+    """Every case at every step (None: the package's), with its limits; the step-major order of the tables."""
+    runs = []
+    for step in steps:
+        for case in cases:
+            grid = prepared(case.ssp, case.scenario).grid(step, stop)
+            if grid.stop <= window:
+                raise TuningError(f"--stop {grid.stop:g}: the run must end after the window starts at {window:g} s")
+            runs.append(CaseRun(case, grid.h, grid.stop, chatter_limit(case, grid.h, grid.stop, window, fixed),
+                                valve_limit(case, fixed)))
+    return runs
+
+
+# ---- one run, and the metrics of a point --------------------------------------------------------
+
+
+class _FiniteCheck:
+    """A sink that notes whether the force and the voltage stayed finite (max and sums would hide a NaN)."""
+
+    def __init__(self, names=("plant.F", "controller.Vin")):
+        self.names, self.finite = names, True
+
+    def open(self, columns) -> None:
+        self._index = [list(columns).index(name) for name in self.names]
+
+    def consume(self, steps, rows) -> None:
+        if self.finite and len(rows):
+            self.finite = bool(np.isfinite(rows[:, self._index]).all())
+
+    def close(self) -> None:
+        pass
+
+
+def _failed(error: str) -> dict:
+    return {**{name: math.nan for name in _METRICS}, "status": "failed", "error": " ".join(error.split())}
+
+
+def run_case(ssp, scenario: str, parameters: dict, step: float, stop: float, window: float = DEFAULT_WINDOW,
+             package: bytes | None = None) -> dict:
+    """One run on this process's prepared package: max |e| and TV(Vin) after ``window``, peak |Vin|, status.
+
+    Never raises for a run that fails: its status is ``failed`` with the error. ``package``: the
+    package's bytes (a dask worker, which may not see the file).
+    """
+    from ..cosim.master import CoSimulationError, ParameterError
+    from ..cosim.ssp import SspError
+    from .metrics import MetricsSink
+
+    try:
+        system = prepared(ssp, scenario, package)
+        grid = system.grid(step, stop)
+        metrics, finite = MetricsSink(window=window), _FiniteCheck()
+        system.run(parameters=dict(parameters), step=step, stop=stop, output_interval=grid.n * grid.h,
+                   sinks=[metrics, finite])
+        if not finite.finite:
+            return _failed("non-finite force or voltage")
+        result = metrics.metrics
+    except (CoSimulationError, ParameterError, SspError, ValueError, ArithmeticError) as error:
+        return _failed(str(error))
+    return {**{name: getattr(result, name) for name in _METRICS}, "status": "ok", "error": ""}
+
+
+def _guarded_run(args) -> dict:
+    try:
+        return run_case(*args)
+    except Exception as error:  # an outcome, not the end of the tuning
+        return _failed(f"{type(error).__name__}: {error}")
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """The metrics of one case at one step, and whether they meet the constraints."""
+
+    run: CaseRun
+    max_error: float
+    total_variation_vin: float
+    peak_vin: float
+    status: str
+    error: str = ""
+
+    @property
+    def violations(self) -> list[str]:
+        """Why the run does not meet the constraints (empty if it does), one phrase each."""
+        if self.status != "ok":
+            return [f"fails ({self.error})"]
+        found = []
+        if self.total_variation_vin > self.run.chatter_limit:
+            found.append(f"chatters (TV(Vin) {self.total_variation_vin:.4g} V > {self.run.chatter_limit:.4g} V)")
+        if self.peak_vin > self.run.valve_limit * (1.0 + 1e-12):
+            found.append(f"exceeds the valve (peak |Vin| {self.peak_vin:.4g} V > {self.run.valve_limit:g} V)")
+        return found
+
+    @property
+    def feasible(self) -> bool:
+        return not self.violations
+
+    @property
+    def violation(self) -> float:
+        """0 when feasible; :data:`FAILURE_VIOLATION` for a failure; else the log of each excess over its limit."""
+        if self.status != "ok":
+            return FAILURE_VIOLATION
+        return sum(math.log(value / limit) for value, limit in ((self.total_variation_vin, self.run.chatter_limit),
+                                                                 (self.peak_vin, self.run.valve_limit))
+                   if value > limit * (1.0 + 1e-12))
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One point (its parameters) on every case run: the results, the worst max |e|, feasibility."""
+
+    parameters: dict
+    results: tuple
+
+    @property
+    def feasible(self) -> bool:
+        return all(result.feasible for result in self.results)
+
+    @property
+    def worst_result(self) -> CaseResult:
+        """The case run with the largest max |e| (a failed one, whose max |e| is unknown, first)."""
+        return max(self.results, key=lambda r: math.inf if r.status != "ok" else r.max_error)
+
+    @property
+    def worst(self) -> float:
+        """The worst max |e| after the window over the case runs [N]; inf if a run failed."""
+        result = self.worst_result
+        return math.inf if result.status != "ok" else result.max_error
+
+    @property
+    def violation(self) -> float:
+        return sum(result.violation for result in self.results)
+
+    @property
+    def energy(self) -> float:
+        """What the optimizer minimizes: the worst max |e| if feasible, else above every feasible point's."""
+        if self.feasible:
+            return min(self.worst, 0.5 * INFEASIBLE)
+        return INFEASIBLE + self.violation
+
+
+# ---- where the runs go ------------------------------------------------------------------------
+
+
+class Runner:
+    """Where the runs go: this process (``workers`` 1), local worker processes, or a dask scheduler.
+
+    The local workers are forked at the first batch and kept until :meth:`close`, so each prepares
+    each package once and resets its instances between runs. ``scheduler``: the address of a
+    dask.distributed scheduler (or a ``Client``); its workers must run one task at a time
+    (``--nthreads 1``). ``bar``: a progress bar, advanced by one per finished run.
+    """
+
+    def __init__(self, workers: int = 1, scheduler=None, bar=None):
+        self.workers, self.scheduler, self.bar = int(workers), scheduler, bar
+        self._pool = self._client = None
+        self._packages: dict = {}
+
+    def __enter__(self) -> "Runner":
+        return self
+
+    def __exit__(self, kind, error, traceback) -> None:
+        self.close(interrupted=kind is not None and issubclass(kind, KeyboardInterrupt))
+
+    def run(self, tasks: list[tuple]) -> list[dict]:
+        """The outcomes of ``tasks`` (the arguments of :func:`run_case` without ``package``), in task order."""
+        if self.scheduler is not None:
+            return self._run_on_dask(tasks)
+        if self.workers <= 1:
+            return [self._done(_guarded_run(task)) for task in tasks]
+        return self._run_on_pool(tasks)
+
+    def _done(self, outcome):
+        if self.bar is not None:
+            self.bar.update(1)
+        return outcome
+
+    def _run_on_pool(self, tasks) -> list[dict]:
+        from concurrent.futures import as_completed
+
+        if self._pool is None:
+            self._pool = fork_pool(self.workers)
+        futures = {self._pool.submit(_guarded_run, task): index for index, task in enumerate(tasks)}
+        outcomes = {}
+        for future in as_completed(futures):
+            try:
+                outcome = future.result()
+            except Exception as error:  # a worker that died
+                outcome = _failed(f"worker failed: {type(error).__name__}: {error}")
+            outcomes[futures[future]] = self._done(outcome)
+        return [outcomes[index] for index in range(len(tasks))]
+
+    def _run_on_dask(self, tasks) -> list[dict]:
+        from distributed import Client, as_completed
+
+        if self._client is None:
+            self._client = self.scheduler if isinstance(self.scheduler, Client) else Client(self.scheduler)
+        futures = {}
+        for index, (ssp, *rest) in enumerate(tasks):
+            if ssp not in self._packages:
+                self._packages[ssp] = self._client.scatter(Path(ssp).read_bytes(), broadcast=True)
+            futures[self._client.submit(run_case, Path(ssp).name, *rest, self._packages[ssp], pure=False)] = index
+        outcomes = {}
+        for future in as_completed(futures):
+            try:
+                outcome = future.result()
+            except Exception as error:  # a worker that died, or a task the scheduler lost
+                outcome = _failed(f"worker failed: {type(error).__name__}: {error}")
+            outcomes[futures[future]] = self._done(outcome)
+        return [outcomes[index] for index in range(len(tasks))]
+
+    def close(self, interrupted: bool = False) -> None:
+        """Stop the local workers (at once if ``interrupted``) and the dask client this runner opened."""
+        if self._pool is not None:
+            if interrupted:
+                processes = list((getattr(self._pool, "_processes", None) or {}).values())
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                for process in processes:
+                    process.terminate()
+            else:
+                self._pool.shutdown(wait=True)
+            self._pool = None
+        if self._client is not None and self._client is not self.scheduler:
+            self._client.close()
+        self._client = None
+
+
+def _evaluate_points(runs: list[CaseRun], points: list[dict], runner: Runner, fixed: dict | None,
+                     window: float) -> list[Evaluation]:
+    """Every point of ``points`` (tuned values) on every case run, all runs in one batch on ``runner``."""
+    tasks = [(str(run.case.ssp), run.case.scenario, run.case.parameters(fixed, point), run.step, run.stop, window)
+             for point in points for run in runs]
+    outcomes = runner.run(tasks)
+    evaluations = []
+    for index, point in enumerate(points):
+        mine = outcomes[index * len(runs):(index + 1) * len(runs)]
+        evaluations.append(Evaluation(dict(point), tuple(
+            CaseResult(run, *(outcome[name] for name in _METRICS), outcome["status"], outcome["error"])
+            for run, outcome in zip(runs, mine))))
+    return evaluations
+
+
+def evaluate(cases, overrides: dict | None = None, steps=(None,), stop: float | None = None,
+             window: float = DEFAULT_WINDOW, fixed: dict | None = None, workers: int = 1, scheduler=None,
+             draws: int = DEFAULT_DRAWS, seed: int = 0, hf=True) -> Evaluation:
+    """``overrides`` on every case at every step: the metrics per case run, the worst max |e|, feasibility.
+
+    Parameters
+    ----------
+    cases : path or list of Case
+        The cases; a package's path stands for its :func:`default_cases` (``draws``, ``seed``, ``hf``).
+    overrides : dict
+        The values under test, ``{"component.name": value}``, applied over each case's own.
+    steps : sequence of float or None
+        Communication steps (None: the package's).
+    fixed : dict
+        Values applied before each case's own (``--set``); they also set the cases' limits.
+    """
+    if isinstance(cases, (str, Path)):
+        cases = default_cases(cases, draws, seed, hf)
+    runs = plan_runs(cases, steps, stop, window, fixed)
+    with Runner(workers, scheduler) as runner:
+        return _evaluate_points(runs, [dict(overrides or {})], runner, fixed, window)[0]
+
+
+# ---- the search -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Bound:
+    """The range of one tuned (Real) parameter; searched on log10 when ``low > 0`` and ``high / low >= 100``."""
+
+    name: str
+    low: float
+    high: float
+
+    @property
+    def log(self) -> bool:
+        return self.low > 0.0 and self.high / self.low >= LOG_RATIO
+
+    @property
+    def search_range(self) -> tuple[float, float]:
+        """The range in the optimizer's coordinate."""
+        return (math.log10(self.low), math.log10(self.high)) if self.log else (self.low, self.high)
+
+    def value(self, coordinate: float) -> float:
+        """The parameter's value at the optimizer's ``coordinate``, within [low, high]."""
+        value = 10.0 ** float(coordinate) if self.log else float(coordinate)
+        return min(max(value, self.low), self.high)
+
+
+def parse_bound(text: str) -> Bound:
+    """``COMPONENT.NAME=LOW:HIGH`` → a :class:`Bound`; :class:`TuningError` (one line) for any other form."""
+    name, sep, span = text.partition("=")
+    name = name.strip()
+    low_text, colon, high_text = span.partition(":")
+    component, dot, variable = name.partition(".")
+    expected = f"--param {text!r}: expected COMPONENT.NAME=LOW:HIGH"
+    if not (sep and colon and dot and component and variable):
+        raise TuningError(expected)
+    try:
+        low, high = float(low_text), float(high_text)
+    except ValueError:
+        raise TuningError(f"{expected} with LOW and HIGH numbers") from None
+    if not (math.isfinite(low) and math.isfinite(high) and low < high):
+        raise TuningError(f"{expected} with finite LOW < HIGH (got {low_text.strip()}:{high_text.strip()})")
+    return Bound(name, low, high)
+
+
+def _check_bounds(bounds, cases, fixed: dict | None) -> None:
+    """Every tuned name is a Real parameter of every case's package, both ends allowed; names not repeated."""
+    from ..cosim.master import ParameterError
+
+    names = [bound.name for bound in bounds]
+    if not bounds:
+        raise TuningError("nothing to tune: give at least one --param COMPONENT.NAME=LOW:HIGH")
+    if len(set(names)) != len(names):
+        raise TuningError(f"--param: a parameter is given twice ({', '.join(names)})")
+    for ssp in dict.fromkeys(case.ssp for case in cases):
+        system = prepared(ssp, None)
+        kinds = {tunable.key: tunable.type for tunable in system.tunables}
+        try:
+            system.check(dict(fixed or {}))
+        except ParameterError as error:
+            raise TuningError(f"--set ({ssp.name}) {error}") from None
+        for bound in bounds:
+            try:
+                system.check({bound.name: bound.low})
+                system.check({bound.name: bound.high})
+            except ParameterError as error:
+                raise TuningError(f"--param ({ssp.name}) {error}") from None
+            kind = kinds[bound.name]
+            if kind != "Real":
+                article = "an" if kind[0] in "AEIOU" else "a"
+                raise TuningError(f"--param {bound.name}: {article} {kind} parameter; only Real ones are tuned")
+
+
+def _population(trials: int, parameters: int) -> tuple[int, int]:
+    """scipy's ``popsize`` and ``maxiter`` for at most ``trials`` points: popsize × parameters (>= 5) × (maxiter + 1)."""
+    popsize = max(1, min(POPULATION_PER_PARAMETER, trials // parameters))
+    members = max(5, popsize * parameters)
+    if trials < members:
+        raise TuningError(f"--trials {trials}: allowed >= {members} (one population of {parameters} parameter"
+                          f"{'s' if parameters > 1 else ''})")
+    return popsize, trials // members - 1
+
+
+class _Search:
+    """The optimizer's objective: points evaluated a generation at a time, each evaluation kept."""
+
+    def __init__(self, runs, bounds, fixed, window, runner):
+        self.runs, self.bounds, self.fixed, self.window, self.runner = runs, bounds, fixed, window, runner
+        self.evaluations: dict = {}
+        self.trials = 0
+
+    def point(self, coordinates) -> dict:
+        return {bound.name: bound.value(c) for bound, c in zip(self.bounds, coordinates)}
+
+    def evaluate(self, points: list[dict]) -> list[Evaluation]:
+        keys = [tuple(point.items()) for point in points]
+        new = list({key: point for key, point in zip(keys, points) if key not in self.evaluations}.values())
+        for point, evaluation in zip(new, _evaluate_points(self.runs, new, self.runner, self.fixed, self.window)):
+            self.evaluations[tuple(point.items())] = evaluation
+        return [self.evaluations[key] for key in keys]
+
+    def energies(self, population: np.ndarray) -> np.ndarray:
+        """scipy's vectorized objective: ``population`` of shape (parameters, members)."""
+        points = [self.point(column) for column in np.atleast_2d(population).T]
+        self.trials += len(points)
+        return np.array([evaluation.energy for evaluation in self.evaluate(points)])
+
+
+def _rounded(value: float, digits: int, bound: Bound) -> float:
+    return min(max(float(f"{value:.{digits}g}"), bound.low), bound.high)
+
+
+def _reported(search: _Search, best: dict) -> Evaluation:
+    """The best point at :data:`DIGITS` significant digits, more if the rounding made it infeasible; evaluated."""
+    exact = search.evaluate([best])[0]
+    for digits in (DIGITS, 9, 12, 17):
+        point = {bound.name: _rounded(best[bound.name], digits, bound) for bound in search.bounds}
+        evaluation = search.evaluate([point])[0]
+        if evaluation.feasible or not exact.feasible:
+            return evaluation
+    return exact
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """What :func:`tune` found: the reported point on every case run, and how it was searched."""
+
+    evaluation: Evaluation
+    fixed: dict
+    cases: tuple
+    steps: tuple
+    bounds: tuple
+    trials: int
+    seed: int
+
+    @property
+    def best(self) -> dict:
+        """The tuned values as reported (rounded), ``{"component.name": value}``."""
+        return dict(self.evaluation.parameters)
+
+    @property
+    def settings(self) -> dict:
+        """``--set`` values and the tuned ones: what the pasteable line and the SSV carry."""
+        return {**self.fixed, **self.best}
+
+    @property
+    def feasible(self) -> bool:
+        return self.evaluation.feasible
+
+    def arguments(self) -> str:
+        return " ".join(f"--set {key}={_text(value)}" for key, value in self.settings.items())
+
+    def scope(self) -> str:
+        steps = ", ".join(f"{step:g}" for step in self.steps)
+        return f"over {len(self.cases)} cases at h = {steps} s"
+
+    def line(self) -> str:
+        """``best: --set ... (worst max |e| X N over K cases at h = H s)``: the pasteable last line."""
+        return f"best: {self.arguments()} (worst max |e| {self.evaluation.worst:.6g} N {self.scope()})"
+
+    def infeasible_message(self, shown: int = 3) -> str:
+        """One line: no feasible point, and where the least infeasible one breaks the constraints."""
+        broken = [r for r in self.evaluation.results if not r.feasible]
+        where = "; ".join(f"{r.run.case.name} at h = {r.run.step:g} s {' and '.join(r.violations)}"
+                          for r in broken[:shown])
+        more = f"; and {len(broken) - shown} more" if len(broken) > shown else ""
+        return (f"infeasible: no point of {self.trials} trials meets the constraints {self.scope()}; the least "
+                f"infeasible, {self.arguments()}, breaks them on {len(broken)} case runs: {where}{more}")
+
+
+def tune(cases, bounds, steps=(None,), fixed: dict | None = None, seed: int = 0, trials: int = DEFAULT_TRIALS,
+         stop: float | None = None, window: float = DEFAULT_WINDOW, workers: int = 1, scheduler=None,
+         progress_stream=None) -> TuningResult:
+    """Minimize the worst max |e| over every case at every step, under the constraints (module docstring).
+
+    Parameters
+    ----------
+    cases : list of Case
+        The cases (:func:`default_cases`).
+    bounds : list of Bound
+        The tuned parameters and their ranges (:func:`parse_bound`).
+    steps : sequence of float or None
+        Communication steps; every case runs at each (None: the package's).
+    fixed : dict
+        ``--set`` values, applied before each case's own and the tuned ones.
+    seed : int
+        The optimizer's seed: the same seed, cases and budget give the same result.
+    trials : int
+        At most this many points are evaluated by the optimizer (the reported one is run once more
+        at its printed digits).
+    workers, scheduler
+        Local worker processes, or a dask.distributed scheduler's address (:class:`Runner`).
+    progress_stream
+        Where the progress bar goes when it is a terminal (default stderr).
+
+    Returns
+    -------
+    TuningResult
+        Its ``evaluation`` is the reported point's; check ``feasible``.
+    """
+    from scipy.optimize import differential_evolution
+
+    from .progress import progress_bar
+
+    cases, bounds = list(cases), list(bounds)
+    _check_bounds(bounds, cases, fixed)
+    runs = plan_runs(cases, steps, stop, window, fixed)
+    popsize, generations = _population(trials, len(bounds))
+    total = (generations + 1) * max(5, popsize * len(bounds)) * len(runs) + len(runs)
+    with progress_bar(total, "tune", unit="run", stream=progress_stream) as bar, Runner(workers, scheduler, bar) as runner:
+        search = _Search(runs, bounds, dict(fixed or {}), window, runner)
+        solution = differential_evolution(search.energies, [bound.search_range for bound in bounds], rng=seed,
+                                          popsize=popsize, maxiter=generations, polish=False, vectorized=True,
+                                          updating="deferred", init="latinhypercube")
+        evaluation = _reported(search, search.point(solution.x))
+    return TuningResult(evaluation, dict(fixed or {}), tuple(cases), tuple(dict.fromkeys(run.step for run in runs)),
+                        tuple(bounds), search.trials, seed)
+
+
+# ---- reporting ----------------------------------------------------------------------------------
+
+
+def results_table(evaluation: Evaluation, window: float = DEFAULT_WINDOW) -> str:
+    """The case runs of ``evaluation`` as a markdown table: metrics, limits and verdict."""
+    lines = [f"| case | package | h [s] | max \\|e\\| after {window:g} s [N] | TV(Vin) after {window:g} s [V] "
+             "| TV limit [V] | peak \\|Vin\\| [V] | verdict |", "|---|---|---:|---:|---:|---:|---:|---|"]
+    for r in evaluation.results:
+        verdict = "ok" if r.feasible else "; ".join(r.violations)
+        lines.append(f"| {r.run.case.name} | {r.run.case.ssp.name} | {r.run.step:g} | {r.max_error:.6g} "
+                     f"| {r.total_variation_vin:.4g} | {r.run.chatter_limit:.4g} | {r.peak_vin:.4g} | {verdict} |")
+    return "\n".join(lines) + "\n"
+
+
+def parameter_set_text(values: dict, types: dict, name: str = "tuned", description: str = "") -> str:
+    """An SSP 1.0 parameter set of ``values`` named ``component.variable``, typed by ``types`` (FMI 2.0 names).
+
+    One file for any number of components: read back by :func:`ehsfmu.cosim.ssp.read_parameter_file`
+    (``--parameters``). Reals are written with :func:`repr`, which reads back to the same double.
+    """
+    kinds = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"',
+             f'                  version="1.0" name={quoteattr(name)} description={quoteattr(description)}>',
+             "  <ssv:Parameters>"]
+    for key, value in values.items():
+        kind = kinds.get(types.get(key, "Real"), "Real")
+        lines.append(f"    <ssv:Parameter name={quoteattr(key)}><ssv:{kind} value={quoteattr(_text(value))}/>"
+                     "</ssv:Parameter>")
+    return "\n".join(lines + ["  </ssv:Parameters>", "</ssv:ParameterSet>", ""])
+
+
+def write_parameter_set(path, result: TuningResult) -> Path:
+    """Write the reported ``--set`` and tuned values of ``result`` as one SSV (:func:`parameter_set_text`)."""
+    system = prepared(result.cases[0].ssp, None)
+    types = {tunable.key: tunable.type for tunable in system.tunables}
+    values = {key: system.check({key: value})[key] for key, value in result.settings.items()}
+    description = (f"ehsfmu tune of {result.cases[0].ssp.name}: worst max |e| {result.evaluation.worst:.6g} N "
+                   f"{result.scope()}, seed {result.seed}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(parameter_set_text(values, types, description=description))
+    return path
