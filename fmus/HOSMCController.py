@@ -1,6 +1,6 @@
 """FMI 2.0 co-simulation adapter of ehsfmu.models.control.HOSMC (equations in that module).
 
-The paper's controller.
+The paper's controller, or the sampled-data design (ehsfmu.models.sampled_control) with ``design = 1``.
 At the end of initialization and of every doStep the inputs are sampled and Vin is
 computed; doStep first advances the model over the step with the previous sample.
 Variables: ``INTERFACES["HOSMCController"]`` of ehsfmu.models.interfaces.
@@ -8,7 +8,7 @@ Variables: ``INTERFACES["HOSMCController"]`` of ehsfmu.models.interfaces.
 from pythonfmu import Fmi2Slave
 
 from ehsfmu.fmi.adapter import SampledController, release_shipped_package
-from ehsfmu.models.control import HOSMC
+from ehsfmu.models.sampled_control import controller_model
 from ehsfmu.models.interfaces import INTERFACES
 
 INTERFACE = INTERFACES["HOSMCController"]
@@ -23,7 +23,7 @@ class HOSMCController(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.controller = SampledController(self, INTERFACE, HOSMC, _diagnostics)
+        self.controller = SampledController(self, INTERFACE, controller_model, _diagnostics)
         self.variables = self.controller.variables
 
     def setup_experiment(self, start_time, stop_time, tolerance):

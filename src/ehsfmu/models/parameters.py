@@ -36,6 +36,8 @@ __all__ = [
     "SWITCHING_LAWS",
     "OBSERVERS",
     "DISTURBANCE_REJECTION",
+    "DESIGNS",
+    "REFERENCE_DERIVATIVES",
     "REFERENCE_MODES",
     "validate",
     "describe_range",
@@ -47,6 +49,10 @@ SWITCHING_LAWS = {0: "linear", 1: "sign", 2: "saturation"}
 OBSERVERS = {0: "nominal", 1: "uncertain"}
 #: Disturbance-rejecting variants of the law (ehsfmu.models.control), by the integer code the FMU uses.
 DISTURBANCE_REJECTION = {0: "none", 1: "integral surface", 2: "extended-state observer"}
+#: Controller designs (ehsfmu.models.control, ehsfmu.models.sampled_control), by the integer code the FMU uses.
+DESIGNS = {0: "continuous-time law", 1: "sampled-data"}
+#: Where the sampled-data design takes the reference's derivatives from, by the integer code the FMU uses.
+REFERENCE_DERIVATIVES = {0: "auto", 1: "inputs", 2: "estimated"}
 #: Reference signal shapes, by the integer code the FMU uses.
 REFERENCE_MODES = {0: "sine", 1: "step"}
 
@@ -271,6 +277,22 @@ class ControllerParameters:
     interpolate_measurement: bool = _field(True, "", "integrate the observer with the measurement interpolated "
                                            "between the two samples of each step (disturbance_rejection 1 "
                                            "and 2)")
+    # The sampled-data design (ehsfmu.models.sampled_control): appended so that the value references above stay.
+    design: int = _field(0, "", "controller design: the continuous-time law evaluated at the samples (the paper's "
+                         "and its variants, for steps that resolve the oil column), or the sampled-data design "
+                         "made for the step it is called with", choices=DESIGNS)
+    sampled_bandwidth: float = _field(0.2, "1", "feedback bandwidth times the feedback delay, kappa = lambda*Td "
+                                      "(design 1)", low=0.0, high=1.0)
+    reaching_ratio: float = _field(2.0, "1", "reaching-law gain over the surface's pole, Gamma/lambda (design 1)",
+                                   low=0.0, high=100.0)
+    implicit_switching_gain: float = _field(0.0, "N/s", "gain rho of the sign term of the implicit reaching law "
+                                            "(design 1; 0: linear reaching law)", low=0.0, low_open=False)
+    reference_derivatives: int = _field(0, "", "where design 1 takes dF_ref .. d3F_ref from: auto (estimated "
+                                        "from the F_ref samples until an input is non-zero), the inputs, or "
+                                        "estimated", choices=REFERENCE_DERIVATIVES)
+    valve_bandwidth: float = _field(0.0, "rad/s", "natural frequency of the servo valve in design 1's model "
+                                    "(0: an ideal valve)", low=0.0, low_open=False)
+    valve_damping: float = _field(0.7, "1", "damping ratio of the servo valve in design 1's model", low=0.0)
 
     def __post_init__(self):
         validate(self)

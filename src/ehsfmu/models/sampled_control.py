@@ -1,0 +1,319 @@
+r"""Sampled-data sliding-mode force control for the step it is called with (``design = 1``).
+
+The paper's law (22) and its variants (:mod:`ehsfmu.models.control`) are continuous-time designs
+evaluated at the samples: they hold only while the communication step h resolves the oil column
+(:math:`\omega_0 h \ll 1`, :math:`\omega_0 \approx 2800` rad/s). Importers call a controller at
+their own step, typically 0.5-2 ms, where the oil column sits near or above the Nyquist frequency
+:math:`\pi/h`. This design is made for the step it is called with: the law is discretised on the
+step (implicit Euler, after Acary & Brogliato 2010; Brogliato & Polyakov 2021) on the model the
+step can resolve, and its model-inverse feedforward carries the tracking.
+
+**Feedback period.** The feedback runs every M-th sample, :math:`T = Mh`, with
+
+.. math::
+
+    T_{osc} = \pi/\omega_0,\qquad M = \max(1, \mathrm{round}(T_{osc}/h)),
+
+:math:`\omega_0^2 = \frac{k_s}{m}(1 + g_1(0))` the nominal oil column's stiffness
+(:func:`ehsfmu.models.observers.oil_column_stiffness`): at :math:`T \approx T_{osc}` the oil
+column sits at the feedback's Nyquist frequency, where the two-tap average
+:math:`\bar v_j = (v_j + v_{j-1})/2` (a zero at :math:`z = -1`) leaves it alone; it is used while
+:math:`h < 1.5\,T_{osc}`. A longer step aliases the mode far below Nyquist and takes no average.
+
+**Slow model.** Over T the force responds to the system input u as an integrator (eq. (4) with
+the oil column settled): :math:`\dot F = k_v(F)\,u`, :math:`k_v = g_2/(1 + g_1)` [N/(s V)], so
+over one feedback period :math:`e_{j+1} = e_j - g\,(v_j + d_j)` with :math:`g = T k_v(f)`,
+:math:`e = f - F` the error to the reference model f, v the feedback part of u and d what the
+feedforward misses (a parameter error).
+
+**Sliding surface and implicit reaching law.** With the error sums
+:math:`\sigma_{1,j+1} = \sigma_{1,j} + e_j`, :math:`\sigma_{2,j+1} = \sigma_{2,j} + \sigma_{1,j}`,
+
+.. math::
+
+    s_j = e_j + \beta_1\sigma_{1,j} + \beta_2\sigma_{2,j},\qquad \beta_1 = 2q,\ \beta_2 = q^2,
+    \qquad q = \frac{T\lambda}{1 + T\lambda},
+
+so that on :math:`s = 0` the error has the double pole :math:`1/(1 + T\lambda)`, the implicit-Euler
+image of :math:`(p + \lambda)^2`. The reaching law :math:`\dot s = -\Gamma s - \rho\,\mathrm{sgn}(s)`
+is discretised implicitly, the set-valued sign solved exactly:
+
+.. math::
+
+    s_{j+1}(1 + T\Gamma) \in s_j - T\rho\,\mathrm{Sgn}(s_{j+1})
+    \iff s_{j+1} = \begin{cases} 0 & |s_j| \le T\rho \\
+                   (s_j - T\rho\,\mathrm{sgn}\,s_j)/(1 + T\Gamma) & \text{otherwise,}\end{cases}
+
+and the feedback is the input that reaches it on the slow model,
+:math:`v_j = (\hat s_{j+1} - s_{j+1})/g` with the prediction
+:math:`\hat s_{j+1} = (1 + \beta_1)e_j + (\beta_1 + \beta_2)\sigma_{1,j} + \beta_2\sigma_{2,j}`. Its
+gains never exceed what one period can take (:math:`T\Gamma/(1 + T\Gamma) < 1`): no numerical
+chattering at any step (the explicit form of the same law diverges once :math:`T\Gamma > 2`).
+The nominal closed loop has the poles :math:`1/(1 + T\Gamma)` and :math:`1/(1 + T\lambda)` (twice),
+all inside the unit circle for every step.
+
+**Gains from the step** (one rule for every h, no table): :math:`\lambda = \kappa/T_d`,
+:math:`\Gamma = r_\Gamma\lambda` with :math:`T_d = T + 2\zeta_v/\omega_v` the feedback's delay
+(the period, plus the lag of a modelled servo valve of bandwidth :math:`\omega_v` and damping
+:math:`\zeta_v`, ``valve_bandwidth`` > 0), :math:`\kappa` = ``sampled_bandwidth`` (0.2),
+:math:`r_\Gamma` = ``reaching_ratio`` (2).
+
+**Feedforward.** The inversion of the nominal model (4) along the reference model at the middle of
+the coming step (the held value's average effect), as the law (22) on a perfect estimate:
+
+.. math::
+
+    u_{ff} = \frac{f^{(3)} + \frac cm\ddot f + \frac{k_s}{m}(1 + g_1(f))\dot f}{\frac{k_s}{m}g_2(f)}
+             + \frac{2\zeta_v}{\omega_v}\,\frac{\ddot f}{k_v} + \frac{1}{\omega_v^2}\frac{f^{(3)}}{k_v},
+
+the last two terms the inversion of a modelled valve (absent when ``valve_bandwidth`` = 0). The
+reference model :math:`f = y_d + \delta` starts at the first measured force and joins the reference
+with the triple pole :math:`-3a`: :math:`\delta^{(3)} = -3(3a)\ddot\delta - 3(3a)^2\dot\delta - (3a)^3\delta`
+(:func:`start_transient_rhs`), from :math:`\delta = (F(0) - y_d(0), -\dot y_d(0), -\ddot y_d(0))`. The
+deviation decays on its own, so after the start f is the reference sample itself, never a filtered
+copy that lags (a reference model driven by the held reference lags it by its Taylor error,
+3.7e-3 N on Fig. 6 at 1 ms), and the start needs no step in the error.
+
+**Voltage.** :math:`u = u_{ff} + \bar v`; :math:`V_{in} = u/\gamma` while :math:`\dot f < 0`, u
+otherwise, clipped to :math:`\pm V_{max}` with ``saturate_output``. Anti-windup: the sums
+:math:`\sigma` stop while the held voltage sits at the limit and the error pushes further.
+
+**Reference derivatives** (``reference_derivatives``): 1 uses the inputs dF_ref .. d3F_ref;
+2 estimates them from the last four samples of F_ref by Newton's backward differences (exact for a
+cubic), for hosts that connect only F_ref; 0 (default) estimates them until any of the three
+inputs is non-zero, then uses the inputs.
+
+**Observer.** The high-gain observer (8) (or (34) with ``observer = 1``) runs beside the law with
+the applied input and the held sample, as in :class:`ehsfmu.models.control.HOSMC`: its estimate is
+the FMU's ``xhat1..3``; the law does not use it. The FMU's ``s`` is :math:`\lambda^2 s_j` [N/s²].
+"""
+from __future__ import annotations
+
+import math
+
+from .control import HOSMC, predict_reference
+from .integrators import rk4_advance, substeps
+from .observers import chain_observer_gains, high_gain_observer_gains, high_gain_observer_rhs, \
+    oil_column_stiffness, uncertain_observer_rhs
+from .parameters import ControllerParameters
+from .plant import coupling_gains
+
+__all__ = ["VALIDATED_STEPS", "start_transient_rhs", "feedback_schedule", "implicit_gains", "implicit_reaching", "slow_gain",
+           "feedforward", "backward_derivatives", "SampledHOSMC", "controller_model", "step_warning"]
+
+#: Communication steps [s] over which each form was shown to hold (no failure, no chatter) on the
+#: nominal cases and the ±20 % draws (docs/sampled-data-control.md): by ``design``, and for
+#: ``design = 0`` by ``disturbance_rejection``.
+VALIDATED_STEPS = {"sampled-data": (1e-4, 2e-3), "paper": (0.0, 1e-4), "integral": (0.0, 1e-4),
+                   "extended-state observer": (0.0, 1e-4)}
+
+
+def start_transient_rhs(t: float, deviation, pole: float) -> tuple[float, float, float]:
+    """Right-hand side of the reference model's deviation :math:`\delta = f - y_d`: a triple pole at ``-pole``."""
+    d0, d1, d2 = deviation
+    return (d1, d2, -pole * (3.0 * d2 + pole * (3.0 * d1 + pole * d0)))
+
+
+def feedback_schedule(step: float, p: ControllerParameters) -> tuple[int, float, bool]:
+    """``(M, T, averaging)``: samples per feedback period, the period [s], whether the two-tap average runs."""
+    oscillation = math.pi / math.sqrt(oil_column_stiffness(p.nominal))
+    samples = max(1, round(oscillation / step))
+    return samples, samples * step, step < 1.5 * oscillation
+
+
+def implicit_gains(period: float, p: ControllerParameters) -> tuple[float, float, float, float]:
+    """``(beta1, beta2, Gamma, lambda)`` of the surface and the reaching law for feedback period ``period``."""
+    delay = period
+    if p.valve_bandwidth > 0.0:
+        delay = delay + 2.0 * p.valve_damping / p.valve_bandwidth
+    lam = p.sampled_bandwidth / delay
+    q = period * lam / (1.0 + period * lam)
+    return 2.0 * q, q * q, p.reaching_ratio * lam, lam
+
+
+def implicit_reaching(s: float, period: float, Gamma: float, rho: float) -> float:
+    """:math:`s_{j+1}` of the implicit Euler step of :math:`\\dot s = -\\Gamma s - \\rho\\,\\mathrm{sgn}(s)`."""
+    dead = period * rho
+    if abs(s) <= dead:
+        return 0.0
+    reduced = s - dead if s > 0.0 else s + dead
+    return reduced / (1.0 + period * Gamma)
+
+
+def slow_gain(force: float, nominal) -> float:
+    """:math:`k_v(F) = g_2/(1 + g_1)` [N/(s V)]: the force rate per volt once the oil column has settled."""
+    g1_, g2_ = coupling_gains(force, nominal)
+    return g2_ / (1.0 + g1_)
+
+
+def feedforward(model, p: ControllerParameters) -> float:
+    """System input :math:`u_{ff}` inverting the nominal model (and a modelled valve) along ``model``.
+
+    ``model`` is :math:`(f, \\dot f, \\ddot f, f^{(3)})`.
+    """
+    nominal = p.nominal
+    f0, f1, f2, f3 = model
+    ks_m = nominal.ks / nominal.m
+    g1_, g2_ = coupling_gains(f0, nominal)
+    u = (f3 + nominal.c / nominal.m * f2 + ks_m * (1.0 + g1_) * f1) / (ks_m * g2_)
+    if p.valve_bandwidth > 0.0:
+        kv = g2_ / (1.0 + g1_)
+        w = p.valve_bandwidth
+        u = u + (2.0 * p.valve_damping / w * f2 + f3 / (w * w)) / kv
+    return u
+
+
+def backward_derivatives(samples, step: float) -> tuple[float, float, float, float]:
+    """The newest sample and its three derivatives from the last four samples (newest first).
+
+    Newton's backward differences: exact for a cubic.
+    """
+    r0, r1, r2, r3 = samples
+    d1 = r0 - r1
+    d2 = r0 - 2.0 * r1 + r2
+    d3 = r0 - 3.0 * r1 + 3.0 * r2 - r3
+    return (r0, (d1 + 0.5 * d2 + d3 / 3.0) / step, (d2 + d3) / (step * step), d3 / (step * step * step))
+
+
+def step_warning(step: float, p: ControllerParameters) -> str | None:
+    """The warning an FMU logs when ``step`` lies outside the range where the selected form was shown to hold."""
+    if p.design == 1:
+        form = "sampled-data"
+    else:
+        form = {0: "paper", 1: "integral", 2: "extended-state observer"}[p.disturbance_rejection]
+    low, high = VALIDATED_STEPS[form]
+    if low <= step * (1.0 + 1e-9) and step <= high * (1.0 + 1e-9):
+        return None
+    shown = f"{low:g} .. {high:g} s" if low > 0.0 else f"up to {high:g} s"
+    return (f"communication step size = {step!r} s lies outside the range where this controller form "
+            f"({form}) was shown to hold: {shown}")
+
+
+class SampledHOSMC:
+    """The sampled-data design of the module docstring as a stepping controller.
+
+    The same protocol as :class:`ehsfmu.models.control.HOSMC`: :meth:`sample` at each sampling
+    instant with the measured force and the reference (returns and holds the valve voltage),
+    then :meth:`advance` over the following step. Every attribute is an immutable value (floats,
+    ints, tuples), so a shallow copy of the instance is a snapshot.
+    """
+
+    def __init__(self, params: ControllerParameters):
+        self.params = params
+        if params.observer == 0:
+            self.gains = high_gain_observer_gains(params.eps, params.nominal)
+            self.observer_rhs = high_gain_observer_rhs
+        else:
+            self.gains = chain_observer_gains(params.eps)
+            self.observer_rhs = uncertain_observer_rhs
+        self.reset()
+
+    def reset(self) -> None:
+        p = self.params
+        n = p.nominal
+        x0 = (p.xhat1_0, p.xhat2_0, p.xhat3_0)
+        self.estimate = x0 if p.observer == 0 else (x0[0], x0[1], (n.ks * (x0[2] - x0[0]) - n.c * x0[1]) / n.m)
+        self.v_in = 0.0
+        self.s = 0.0
+        self.u_applied = 0.0
+        self.measurement = x0[0]
+        self.samples = 0          # samples taken since the start
+        self.step = 0.0           # the communication step, fixed by the first advance
+        self.history = (0.0, 0.0, 0.0)  # the three previous F_ref samples, newest first
+        self.derivatives_seen = 0
+        self.deviation = (0.0, 0.0, 0.0)  # f - y_d and its two derivatives
+        self.sums = (0.0, 0.0)
+        self.feedback = 0.0       # v_j, held over the feedback period
+        self.previous_feedback = 0.0
+        self.limited = 0
+
+    def state_estimate(self) -> tuple[float, float, float]:
+        """:math:`(\\hat F, \\hat{\\dot F}, \\hat F_h)` of the observer."""
+        p = self.params
+        if p.observer == 0:
+            return self.estimate
+        n = p.nominal
+        q1, q2, q3 = self.estimate
+        return (q1, q2, q1 + (n.m * q3 + n.c * q2) / n.ks)
+
+    def _reference(self, reference) -> tuple[float, float, float, float]:
+        """The reference and its derivatives as ``reference_derivatives`` selects."""
+        p = self.params
+        if p.reference_derivatives == 1 or (p.reference_derivatives == 0 and self.derivatives_seen):
+            return tuple(reference)
+        r0 = reference[0]
+        if self.samples < 3 or self.step <= 0.0:
+            return (r0, 0.0, 0.0, 0.0)
+        return backward_derivatives((r0, *self.history), self.step)
+
+    def _feedback(self, error: float, force: float) -> tuple[float, tuple[float, float], float]:
+        """``(v_j, sums after the period, s_j)`` of the implicit law at a feedback instant."""
+        p = self.params
+        period = feedback_schedule(self.step, p)[1]
+        beta1, beta2, Gamma, lam = implicit_gains(period, p)
+        sigma1, sigma2 = self.sums
+        s = error + beta1 * sigma1 + beta2 * sigma2
+        predicted = (1.0 + beta1) * error + (beta1 + beta2) * sigma1 + beta2 * sigma2
+        target = implicit_reaching(s, period, Gamma, p.implicit_switching_gain)
+        v = (predicted - target) / (period * slow_gain(force, p.nominal))
+        # anti-windup: no summing while the held voltage is at the limit and the error pushes further
+        sums = self.sums if self.limited * error > 0.0 else (sigma1 + error, sigma2 + sigma1)
+        return v, sums, lam * lam * s
+
+    def sample(self, measured_force: float, reference) -> float:
+        """Sample the measured force and the reference; returns and holds the valve voltage.
+
+        Every new value is computed first and stored at the end, so a numerical failure leaves
+        the controller as it was.
+        """
+        p = self.params
+        nominal = p.nominal
+        seen = self.derivatives_seen or (reference[1] != 0.0 or reference[2] != 0.0 or reference[3] != 0.0)
+        self.derivatives_seen = 1 if seen else 0
+        ref = self._reference(reference)
+        deviation = self.deviation if self.samples else (measured_force - ref[0], -ref[1], -ref[2])
+        pole = 3.0 * p.a
+        model = (ref[0] + deviation[0], ref[1] + deviation[1], ref[2] + deviation[2],
+                 ref[3] + start_transient_rhs(0.0, deviation, pole)[2])
+        error = model[0] - measured_force
+        feedback, previous, sums, s = self.feedback, self.previous_feedback, self.sums, self.s
+        if self.step > 0.0:
+            samples, _, averaging = feedback_schedule(self.step, p)
+            if self.samples % samples == 0:
+                new, sums, s = self._feedback(error, model[0])
+                feedback, previous = (0.5 * (new + previous), new) if averaging else (new, new)
+        half = 0.5 * self.step
+        at_mid = predict_reference(model, half)
+        u = feedforward(at_mid, p) + feedback
+        wanted = u / nominal.gamma if at_mid[1] < 0.0 else u
+        v_in = wanted
+        if p.saturate_output:
+            v_in = p.Vmax if wanted > p.Vmax else (-p.Vmax if wanted < -p.Vmax else wanted)
+        # everything computed: store
+        self.deviation = deviation
+        self.feedback, self.previous_feedback, self.sums, self.s = feedback, previous, sums, s
+        self.limited = 1 if v_in < wanted else (-1 if v_in > wanted else 0)
+        self.measurement = measured_force
+        self.history = (reference[0], *self.history[:2])
+        self.samples = self.samples + 1
+        self.v_in = v_in
+        # The observer must see the input the plant gets, after the limit.
+        self.u_applied = v_in * nominal.gamma if at_mid[1] < 0.0 else v_in
+        return v_in
+
+    def advance(self, step: float) -> None:
+        """Integrate the reference model and the observer over ``step`` (the held sample and input)."""
+        p = self.params
+        n = substeps(step, p.max_step)
+        deviation = rk4_advance(start_transient_rhs, self.deviation, step, n, (3.0 * p.a,))
+        estimate = rk4_advance(self.observer_rhs, self.estimate, step, n,
+                               (self.measurement, self.u_applied, p.nominal, self.gains))
+        self.deviation = deviation
+        self.estimate = estimate
+        if self.step == 0.0:
+            self.step = step
+
+
+def controller_model(params: ControllerParameters):
+    """The controller that ``params.design`` selects: :class:`HOSMC` (0) or :class:`SampledHOSMC` (1)."""
+    return SampledHOSMC(params) if params.design == 1 else HOSMC(params)
