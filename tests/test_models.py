@@ -265,21 +265,43 @@ def test_step_reference_starts_smooth_and_settles():
 
 # --- continuous closed loop (the truth) -----------------------------------------------------
 
-@pytest.fixture(scope="module", params=[(1200.0, 200.0, 2.0), (1000.0, 300.0, 5.0)], ids=["fig3", "fig6"])
+#: max |e| after 2 s of the continuous loop as README.md and docs/reproducing-the-paper.md state it [N].
+CONTINUOUS_MAX_ERROR = {"fig3": 5.4e-5, "fig6": 5.0e-5}
+
+
+@pytest.fixture(scope="module", params=[("fig3", 1200.0, 200.0, 2.0), ("fig6", 1000.0, 300.0, 5.0)],
+                ids=["fig3", "fig6"])
 def continuous(request):
-    offset, amplitude, omega = request.param
+    name, offset, amplitude, omega = request.param
     # the compiled solve of the same equations (test_continuous_compiled: equal to the scipy one on both)
-    return solve_closed_loop(reference=ReferenceParameters(offset=offset, amplitude=amplitude, omega=omega),
-                             stop_time=10.0)
+    return name, solve_closed_loop(reference=ReferenceParameters(offset=offset, amplitude=amplitude, omega=omega),
+                                   stop_time=10.0)
 
 
-def test_continuous_loop_tracks_to_1e_3_newton(continuous):
-    steady = continuous.time >= 2.0
-    assert np.abs(continuous.error[steady]).max() <= 1e-3
+def test_continuous_loop_tracks_to_the_error_the_docs_state(continuous):
+    """max |e| after 2 s is the README's 5.4e-5 N (Fig. 3) and 5.0e-5 N (Fig. 6), to the digits printed.
+
+    Tolerance: half a unit of the last printed digit (+-0.05e-5 N), nothing more. The value is
+    the solver's at rtol = atol = 1e-8 (4.5e-8 of the 1200 N force): the docs say CVODE and
+    scipy's DOP853 differ in its third digit, and sampling it every 1e-3 s here rather than
+    every 1e-4 s as the figures do moves it in the third digit too; the second digit is what
+    the docs claim and what this test holds. The law read literally (the second derivative of
+    the reference for its third) leaves 0.02 N (test below).
+    """
+    name, solution = continuous
+    measured = np.abs(solution.error[solution.time >= 2.0]).max()
+    stated = CONTINUOUS_MAX_ERROR[name]
+    assert stated - 0.05e-5 <= measured < stated + 0.05e-5, (name, measured)
 
 
-def test_continuous_observer_error_is_below_1e_4_newton_after_0_2_s(continuous):
-    assert np.abs(continuous.estimation_error[continuous.time >= 0.2]).max() < 1e-4
+def test_continuous_observer_error_is_below_2e_12_newton_after_0_2_s(continuous):
+    """docs/reproducing-the-paper.md: "the observer's error in F is below 2e-12 N after 0.2 s".
+
+    The bound is the docs' own: with the exact model the high-gain observer (8) follows the
+    plant's force to rounding (one unit in the last place of 1200 N is 2.3e-13 N).
+    """
+    _, solution = continuous
+    assert np.abs(solution.estimation_error[solution.time >= 0.2]).max() < 2e-12
 
 
 def test_continuous_loop_needs_the_erratum():
