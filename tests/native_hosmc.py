@@ -1,7 +1,8 @@
-"""The ctypes mirrors of control.h and the comparison helpers shared by the tier-1 tests of HOSMC.
+"""The ctypes mirrors of control.h and sampled_control.h and the comparison helpers shared by the tier-1
+tests of HOSMC.
 
-Used by tests/test_native_control.py (the paper's law) and tests/test_robust_native.py (the
-disturbance-rejecting variants).
+Used by tests/test_native_control.py (the paper's law), tests/test_robust_native.py (the
+disturbance-rejecting variants) and tests/test_native_sampled.py (the sampled-data design).
 """
 from __future__ import annotations
 
@@ -34,13 +35,22 @@ class HOSMCState(ctypes.Structure):
                 ("surface", D3), ("eso_gains", D4), ("limited", ctypes.c_int), ("pending", ctypes.c_int)]
 
 
+class SampledHOSMCState(ctypes.Structure):
+    """The C struct SampledHOSMC of sampled_control.h."""
+    _fields_ = [("estimate", D3), ("gains", D3), ("v_in", D), ("s", D), ("u_applied", D), ("measurement", D),
+                ("samples", ctypes.c_longlong), ("step", D), ("history", D3), ("derivatives_seen", ctypes.c_int),
+                ("deviation", D3), ("sums", D * 2), ("feedback", D), ("previous_feedback", D),
+                ("limited", ctypes.c_int)]
+
+
 HOSMCControllerSignals = type("HOSMCControllerSignals", (ctypes.Structure,), {
     "_fields_": [(name, D) for name, *_ in INTERFACES["HOSMCController"].signals]})
 
 
 class HOSMCControllerInstance(ctypes.Structure):
     """The C struct HOSMCControllerInstance of control.h."""
-    _fields_ = [("io", HOSMCControllerSignals), ("params", Controller), ("controller", HOSMCState)]
+    _fields_ = [("io", HOSMCControllerSignals), ("params", Controller), ("controller", HOSMCState),
+                ("sampled", SampledHOSMCState)]
 
 
 #: The FMU part of control.c.

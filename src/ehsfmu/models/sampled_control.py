@@ -236,10 +236,11 @@ class SampledHOSMC:
         q1, q2, q3 = self.estimate
         return (q1, q2, q1 + (n.m * q3 + n.c * q2) / n.ks)
 
-    def _reference(self, reference) -> tuple[float, float, float, float]:
-        """The reference and its derivatives as ``reference_derivatives`` selects."""
+    def _reference(self, reference, seen: int) -> tuple[float, float, float, float]:
+        """The reference and its derivatives as ``reference_derivatives`` selects (``seen``: a derivative input
+        has been non-zero, this sample included)."""
         p = self.params
-        if p.reference_derivatives == 1 or (p.reference_derivatives == 0 and self.derivatives_seen):
+        if p.reference_derivatives == 1 or (p.reference_derivatives == 0 and seen):
             return tuple(reference)
         r0 = reference[0]
         if self.samples < 3 or self.step <= 0.0:
@@ -269,8 +270,8 @@ class SampledHOSMC:
         p = self.params
         nominal = p.nominal
         seen = self.derivatives_seen or (reference[1] != 0.0 or reference[2] != 0.0 or reference[3] != 0.0)
-        self.derivatives_seen = 1 if seen else 0
-        ref = self._reference(reference)
+        seen = 1 if seen else 0
+        ref = self._reference(reference, seen)
         deviation = self.deviation if self.samples else (measured_force - ref[0], -ref[1], -ref[2])
         pole = 3.0 * p.a
         model = (ref[0] + deviation[0], ref[1] + deviation[1], ref[2] + deviation[2],
@@ -290,6 +291,7 @@ class SampledHOSMC:
         if p.saturate_output:
             v_in = p.Vmax if wanted > p.Vmax else (-p.Vmax if wanted < -p.Vmax else wanted)
         # everything computed: store
+        self.derivatives_seen = seen
         self.deviation = deviation
         self.feedback, self.previous_feedback, self.sums, self.s = feedback, previous, sums, s
         self.limited = 1 if v_in < wanted else (-1 if v_in > wanted else 0)

@@ -29,7 +29,7 @@ from ..models.parameters import ControllerParameters, PlantParameters, Reference
 from ..models.plant import reduced_from_pressure, reduced_rhs
 from ..models.reference import reference_signal
 
-__all__ = ["ClosedLoopSolution", "simulate_closed_loop", "closed_loop_rhs"]
+__all__ = ["ClosedLoopSolution", "simulate_closed_loop", "closed_loop_rhs", "NO_CONTINUOUS_FORM"]
 
 
 @dataclass(frozen=True)
@@ -55,12 +55,34 @@ class ClosedLoopSolution:
         return self.x[:, 0] - self.xhat[:, 0]
 
 
+#: Why the continuous loop refuses ``design = 1`` (the compiled loop, closed_loop.c, gives the same text).
+NO_CONTINUOUS_FORM = ("design = 1: the sampled-data design (ehsfmu.models.sampled_control) is made for the "
+                      "communication step it is called with and has no continuous-time form; the continuous "
+                      "closed loop solves design = 0")
+
+
+def _refuse_sampled_design(controller) -> None:
+    """Raise ``ValueError`` for the sampled-data design: its period, gains and reference model come from the step.
+
+    Its parameter set is a :class:`ControllerParameters` like the paper's law, whose continuous form would
+    otherwise be solved in its place.
+    """
+    if isinstance(controller, ControllerParameters) and controller.design == 1:
+        raise ValueError(NO_CONTINUOUS_FORM)
+
+
 def closed_loop_rhs(plant: PlantParameters, controller, reference: ReferenceParameters,
                     disturbance: Callable[[float], tuple[float, float]] | None = None, model=None):
     """The loop's right-hand side ``rhs(t, state)`` and its initial state, state = (x, controller's state).
 
     ``model`` is the controller's model (built from ``controller`` when not given).
+
+    Raises
+    ------
+    ValueError
+        For ``controller.design = 1``, which has no continuous-time form.
     """
+    _refuse_sampled_design(controller)
     actuator = plant.actuator
     model = model if model is not None else kind_of_parameters(controller).model(controller)
     output, controller_rhs = model.continuous_output, model.continuous_rhs
@@ -97,10 +119,16 @@ def simulate_closed_loop(plant: PlantParameters | None = None,
         The controller, chosen by the type of its parameters (default: HOSMC).
     disturbance : callable, optional
         ``d(t) -> (d1, d2)`` of eq. (31) [N/s², N/s]; none by default.
+
+    Raises
+    ------
+    ValueError
+        For ``controller.design = 1``: the sampled-data design has no continuous-time form.
     """
     plant = plant or PlantParameters()
     controller = controller or ControllerParameters()
     reference = reference or ReferenceParameters()
+    _refuse_sampled_design(controller)
     model = kind_of_parameters(controller).model(controller)
     output = model.continuous_output
     n_controller = len(model.continuous_state())

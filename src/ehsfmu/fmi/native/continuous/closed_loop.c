@@ -22,6 +22,20 @@
 #define CV_TSTOP_RETURN 1
 #define SUN_COMM_NULL 0
 
+/* The sampled-data design (design = 1, ehsfmu.models.sampled_control) is made for the communication step
+ * it is called with: its feedback period, gains and reference model come from that step, so it has no
+ * continuous-time form, and solving the loop of design 0 instead would answer another question. Refused
+ * (MODEL_ERROR) with the ValueError text of ehsfmu.studies.continuous. */
+static ModelStatus check_controller(const ClosedLoopControllerParameters *controller, char *message, size_t size)
+{
+    if (controller->kind == CLOSED_LOOP_HOSMC && controller->hosmc.design == 1)
+        return model_fail(MODEL_ERROR, message, size,
+                          "design = 1: the sampled-data design (ehsfmu.models.sampled_control) is made for the "
+                          "communication step it is called with and has no continuous-time form; the continuous "
+                          "closed loop solves design = 0");
+    return MODEL_OK;
+}
+
 static int controller_states(const ClosedLoopControllerParameters *controller)
 {
     switch (controller->kind) {
@@ -155,6 +169,8 @@ ModelStatus closed_loop_rhs(double t, const double *state, const PlantParameters
                             const DisturbanceParameters *disturbance, double *derivative, char *message, size_t size)
 {
     LoopData data;
+    ModelStatus status = check_controller(controller, message, size);
+    if (status != MODEL_OK) return status;
     loop_data(&data, plant, controller, reference, disturbance);
     return loop_rhs(&data, t, state, derivative, message, size);
 }
@@ -163,6 +179,8 @@ ModelStatus closed_loop_initial_state(const PlantParameters *plant, const Closed
                                       double *state, int *n_states, char *message, size_t size)
 {
     const double pressure_state[4] = {plant->L0, plant->v0, plant->P1_0, plant->P2_0};
+    ModelStatus refused = check_controller(controller, message, size);
+    if (refused != MODEL_OK) return refused;
     memset(state, 0, CLOSED_LOOP_MAX_STATES * sizeof *state);
     reduced_from_pressure(pressure_state, &plant->actuator, state);
     *n_states = 3 + controller_states(controller);
@@ -186,6 +204,7 @@ ModelStatus closed_loop_output(double t, const double *state, const PlantParamet
     ControllerOutput out;
     ModelStatus status;
     (void)plant;
+    if ((status = check_controller(controller, message, size)) != MODEL_OK) return status;
     reference_signal(t, reference, row + 6);
     if ((status = controller_output(controller, state + 3, state[0], row + 6, &out, message, size)) != MODEL_OK)
         return status;

@@ -491,26 +491,37 @@ ModelStatus hosmc_advance(HOSMC *c, const ControllerParameters *p, double step, 
 
 /* ---- FMU HOSMCController (ehsfmu.fmi.adapter.SampledController) ---- */
 
-/* Vin = sample(F_meas, (F_ref, dF_ref, d2F_ref, d3F_ref)), then xhat1..3 = state_estimate(), s */
+/* Vin = sample(F_meas, (F_ref, dF_ref, d2F_ref, d3F_ref)), then xhat1..3 = state_estimate(), s: the adapter's
+ * _publish with HOSMCController's _diagnostics, on the model that params.design selects. */
 static ModelStatus publish(HOSMCControllerInstance *m, char *message, size_t size)
 {
     const double reference[4] = {m->io.F_ref, m->io.dF_ref, m->io.d2F_ref, m->io.d3F_ref};
-    double v_in, x[3];
-    ModelStatus status = hosmc_sample(&m->controller, &m->params, m->io.F_meas, reference, &v_in, message, size);
-    if (status != MODEL_OK) return status;
+    double v_in, x[3], s;
+    ModelStatus status;
+    if (m->params.design == 1) {
+        status = sampled_hosmc_sample(&m->sampled, &m->params, m->io.F_meas, reference, &v_in, message, size);
+        if (status != MODEL_OK) return status;
+        sampled_hosmc_state_estimate(&m->sampled, &m->params, x);
+        s = m->sampled.s;
+    } else {
+        status = hosmc_sample(&m->controller, &m->params, m->io.F_meas, reference, &v_in, message, size);
+        if (status != MODEL_OK) return status;
+        hosmc_state_estimate(&m->controller, &m->params, x);
+        s = m->controller.s;
+    }
     m->io.Vin = v_in;
-    hosmc_state_estimate(&m->controller, &m->params, x);
     m->io.xhat1 = x[0];
     m->io.xhat2 = x[1];
     m->io.xhat3 = x[2];
-    m->io.s = m->controller.s;
+    m->io.s = s;
     return MODEL_OK;
 }
 
 ModelStatus HOSMCController_initialize(HOSMCControllerInstance *m, double start_time, char *message, size_t size)
 {
     (void)start_time;
-    ModelStatus status = hosmc_build(&m->controller, &m->params, message, size);
+    ModelStatus status = m->params.design == 1 ? sampled_hosmc_build(&m->sampled, &m->params, message, size)
+                                               : hosmc_build(&m->controller, &m->params, message, size);
     if (status != MODEL_OK) return status;
     return publish(m, message, size);
 }
@@ -519,7 +530,9 @@ ModelStatus HOSMCController_step(HOSMCControllerInstance *m, double time, double
                                  size_t size)
 {
     (void)time;
-    ModelStatus status = hosmc_advance(&m->controller, &m->params, step_size, message, size);
+    ModelStatus status = m->params.design == 1
+                             ? sampled_hosmc_advance(&m->sampled, &m->params, step_size, message, size)
+                             : hosmc_advance(&m->controller, &m->params, step_size, message, size);
     if (status != MODEL_OK) return status;
     return publish(m, message, size);
 }

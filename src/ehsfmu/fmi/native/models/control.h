@@ -7,6 +7,7 @@
 
 #include "model.h"
 #include "parameters.h"
+#include "sampled_control.h"
 #include "signals.h"
 
 /* The switching term w(s) of the law chosen in p->switching: 0 linear (16), 1 sign (15), 2 saturation. */
@@ -94,11 +95,14 @@ ModelStatus hosmc_sample(HOSMC *c, const ControllerParameters *p, double measure
  * input and measurement sample; on failure the estimate is left as it was. */
 ModelStatus hosmc_advance(HOSMC *c, const ControllerParameters *p, double step, char *message, size_t size);
 
-/* FMU HOSMCController (ehsfmu.fmi.adapter.SampledController around HOSMC). */
+/* FMU HOSMCController (ehsfmu.fmi.adapter.SampledController around the model that params.design selects,
+ * ehsfmu.models.sampled_control.controller_model): HOSMC (design 0) in `controller`, SampledHOSMC
+ * (design 1) in `sampled`; the other member stays as the harness zeroed it. */
 typedef struct {
     HOSMCControllerSignals io;
     ControllerParameters params;
     HOSMC controller;
+    SampledHOSMC sampled;
 } HOSMCControllerInstance;
 
 ModelStatus HOSMCController_initialize(HOSMCControllerInstance *m, double start_time, char *message, size_t size);

@@ -1,0 +1,387 @@
+/* Sampled-data sliding-mode force control for the step it is called with (design = 1):
+ * ehsfmu.models.sampled_control in C (the derivation is in the Python module's docstring).
+ *
+ * Feedback period: every M-th sample, T = M h, with the oil column's half period
+ *
+ *     T_osc = pi / omega_0,   omega_0^2 = (ks/m)(1 + g1(0)),   M = max(1, round(T_osc / h)),
+ *
+ * and the two-tap average vbar_j = (v_j + v_{j-1})/2 (a zero at z = -1, where the oil column sits when
+ * T = T_osc) while h < 1.5 T_osc.
+ *
+ * Slow model over T: e_{j+1} = e_j - g (v_j + d_j), g = T k_v(f), k_v = g2/(1 + g1) (eq. (4) with the oil
+ * column settled); e = f - F the error to the reference model f.
+ *
+ * Surface and implicit reaching law: sigma1_{j+1} = sigma1_j + e_j, sigma2_{j+1} = sigma2_j + sigma1_j,
+ *
+ *     s_j = e_j + beta1 sigma1_j + beta2 sigma2_j,   beta1 = 2q, beta2 = q^2,   q = T lambda / (1 + T lambda),
+ *     s_{j+1} = 0                                       if |s_j| <= T rho,
+ *             = (s_j - T rho sgn s_j) / (1 + T Gamma)     otherwise   (implicit Euler, Sgn solved exactly),
+ *     v_j = (shat_{j+1} - s_{j+1}) / g,   shat_{j+1} = (1 + beta1) e_j + (beta1 + beta2) sigma1_j + beta2 sigma2_j.
+ *
+ * Gains from the step: lambda = kappa / T_d, Gamma = r_Gamma lambda, T_d = T + 2 zeta_v / omega_v (the
+ * valve's lag only when valve_bandwidth > 0).
+ *
+ * Feedforward: the nominal model (4) inverted along the reference model at the middle of the coming step,
+ *
+ *     u_ff = (f''' + (c/m) f'' + (ks/m)(1 + g1(f)) f') / ((ks/m) g2(f))
+ *            + (2 zeta_v / omega_v) f'' / k_v + f''' / (omega_v^2 k_v)     (the valve's terms when modelled),
+ *
+ * f = y_d + delta, delta''' = -3(3a) delta'' - 3(3a)^2 delta' - (3a)^3 delta from
+ * delta(0) = (F(0) - y_d(0), -y_d'(0), -y_d''(0)).
+ *
+ * Voltage: u = u_ff + vbar; Vin = u/gamma while f' < 0 (at mid-step), u otherwise, clipped to +-Vmax with
+ * saturate_output; the sums stop while the held voltage is at the limit and the error pushes further.
+ *
+ * Reference derivatives (reference_derivatives): 1 the inputs; 2 Newton's backward differences of the last
+ * four F_ref samples; 0 the differences until a derivative input is non-zero, then the inputs.
+ *
+ * Every expression is the Python module's, in the same order of operations (the same roundings), and
+ * every failure is the Python exception's: a division whose divisor can be zero (not a parameter that
+ * the ranges keep positive) is checked, since Python raises ZeroDivisionError where IEEE gives inf/nan.
+ * No global state, no allocation.
+ */
+#include "sampled_control.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "control.h"
+#include "integrators.h"
+#include "observers.h"
+#include "plant.h"
+
+/* Python's math.pi: the double nearest to pi (M_PI is POSIX, not C99). */
+#define PYTHON_PI 3.141592653589793
+
+/* Python's float division: ZeroDivisionError (an ArithmeticError: MODEL_DISCARD) for a zero divisor,
+ * where IEEE division gives an infinity or a NaN. */
+static ModelStatus divide(double numerator, double denominator, double *quotient, char *message, size_t size)
+{
+    if (denominator == 0.0) {
+        model_fail(MODEL_DISCARD, message, size, ZERO_DIVISION_ERROR);
+        return MODEL_DISCARD; /* here, not model_fail's result: the compiler sees *quotient set on MODEL_OK */
+    }
+    *quotient = numerator / denominator;
+    return MODEL_OK;
+}
+
+/* (d1, d2, -pole (3 d2 + pole (3 d1 + pole d0))): Python's `-pole * x` is (-pole) * x. */
+void start_transient_rhs(const double deviation[3], double pole, double derivative[3])
+{
+    const double d0 = deviation[0], d1 = deviation[1], d2 = deviation[2];
+    derivative[0] = d1;
+    derivative[1] = d2;
+    derivative[2] = -pole * (3.0 * d2 + pole * (3.0 * d1 + pole * d0));
+}
+
+/* start_transient_rhs as a RightHandSide of rk4_advance: args points to the pole. */
+static ModelStatus start_transient_callback(const double *x, double *dx, const void *args, char *message,
+                                            size_t size)
+{
+    (void)message;
+    (void)size;
+    start_transient_rhs(x, *(const double *)args, dx);
+    return MODEL_OK;
+}
+
+ModelStatus feedback_schedule(double step, const ControllerParameters *p, double *samples, double *period,
+                              int *averaging, char *message, size_t size)
+{
+    double stiffness, oscillation, ratio;
+    ModelStatus status = oil_column_stiffness(&p->nominal, &stiffness, message, size);
+    if (status != MODEL_OK) return status;
+    /* math.sqrt refuses a negative argument (ValueError, MODEL_ERROR) where C gives a NaN */
+    if (stiffness < 0.0) return model_fail(MODEL_ERROR, message, size, "math domain error");
+    if ((status = divide(PYTHON_PI, sqrt(stiffness), &oscillation, message, size)) != MODEL_OK) return status;
+    if ((status = divide(oscillation, step, &ratio, message, size)) != MODEL_OK) return status;
+    /* round() of a float gives a Python int: a NaN is a ValueError, an infinity an OverflowError */
+    if (isnan(ratio)) return model_fail(MODEL_ERROR, message, size, "cannot convert float NaN to integer");
+    if (isinf(ratio))
+        return model_fail(MODEL_DISCARD, message, size, "OverflowError: cannot convert float infinity to integer");
+    /* Python's round() rounds half to even; nearbyint does so under the default rounding mode
+     * (FE_TONEAREST), which nothing here changes, where C's round() would round half away from zero.
+     * The integer it gives is exactly representable, so float(M) in M * step is this double. */
+    const double rounded = nearbyint(ratio);
+    *samples = rounded < 1.0 ? 1.0 : rounded; /* max(1, round(...)) */
+    *period = *samples * step;
+    *averaging = step < 1.5 * oscillation;
+    return MODEL_OK;
+}
+
+void implicit_gains(double period, const ControllerParameters *p, double gains[4])
+{
+    double delay = period;
+    if (p->valve_bandwidth > 0.0) delay = delay + 2.0 * p->valve_damping / p->valve_bandwidth;
+    /* delay >= period > 0 and 1 + period lam >= 1: no division by zero */
+    const double lam = p->sampled_bandwidth / delay;
+    const double q = period * lam / (1.0 + period * lam);
+    gains[0] = 2.0 * q;
+    gains[1] = q * q;
+    gains[2] = p->reaching_ratio * lam;
+    gains[3] = lam;
+}
+
+double implicit_reaching(double s, double period, double Gamma, double rho)
+{
+    const double dead = period * rho;
+    if (fabs(s) <= dead) return 0.0;
+    const double reduced = s > 0.0 ? s - dead : s + dead;
+    return reduced / (1.0 + period * Gamma); /* period, Gamma >= 0: the divisor is >= 1 */
+}
+
+ModelStatus slow_gain(double force, const ActuatorParameters *nominal, double *value, char *message, size_t size)
+{
+    double g[2];
+    ModelStatus status = coupling_gains(force, nominal, g, message, size);
+    if (status != MODEL_OK) return status;
+    return divide(g[1], 1.0 + g[0], value, message, size);
+}
+
+ModelStatus feedforward(const double model[4], const ControllerParameters *p, double *u, char *message,
+                        size_t size)
+{
+    const ActuatorParameters *nominal = &p->nominal;
+    const double f0 = model[0], f1 = model[1], f2 = model[2], f3 = model[3];
+    const double ks_m = nominal->ks / nominal->m;
+    double g[2], value;
+    ModelStatus status = coupling_gains(f0, nominal, g, message, size);
+    if (status != MODEL_OK) return status;
+    status = divide(f3 + nominal->c / nominal->m * f2 + ks_m * (1.0 + g[0]) * f1, ks_m * g[1], &value, message, size);
+    if (status != MODEL_OK) return status;
+    if (p->valve_bandwidth > 0.0) {
+        double kv, jerk_term, valve;
+        if ((status = divide(g[1], 1.0 + g[0], &kv, message, size)) != MODEL_OK) return status;
+        const double w = p->valve_bandwidth;
+        /* w * w underflows to zero for w below about 1.5e-162: Python's ZeroDivisionError */
+        if ((status = divide(f3, w * w, &jerk_term, message, size)) != MODEL_OK) return status;
+        if ((status = divide(2.0 * p->valve_damping / w * f2 + jerk_term, kv, &valve, message, size)) != MODEL_OK)
+            return status;
+        value = value + valve;
+    }
+    *u = value;
+    return MODEL_OK;
+}
+
+ModelStatus backward_derivatives(const double samples[4], double step, double out[4], char *message, size_t size)
+{
+    const double r0 = samples[0], r1 = samples[1], r2 = samples[2], r3 = samples[3];
+    const double d1 = r0 - r1;
+    const double d2 = r0 - 2.0 * r1 + r2;
+    const double d3 = r0 - 3.0 * r1 + 3.0 * r2 - r3;
+    double first, second, third;
+    ModelStatus status;
+    /* step * step * step underflows to zero below about 1.7e-108 s: Python's ZeroDivisionError */
+    if ((status = divide(d1 + 0.5 * d2 + d3 / 3.0, step, &first, message, size)) != MODEL_OK) return status;
+    if ((status = divide(d2 + d3, step * step, &second, message, size)) != MODEL_OK) return status;
+    if ((status = divide(d3, step * step * step, &third, message, size)) != MODEL_OK) return status;
+    out[0] = r0;
+    out[1] = first;
+    out[2] = second;
+    out[3] = third;
+    return MODEL_OK;
+}
+
+/* VALIDATED_STEPS of the Python module: the steps [s] over which each form was shown to hold. */
+typedef struct {
+    const char *form;
+    double low;
+    double high;
+} ValidatedSteps;
+
+int step_warning(double step, const ControllerParameters *p, char *warning, size_t size)
+{
+    static const ValidatedSteps validated[4] = {{"sampled-data", 1e-4, 2e-3}, {"paper", 0.0, 1e-4},
+                                                {"integral", 0.0, 1e-4}, {"extended-state observer", 0.0, 1e-4}};
+    const ValidatedSteps *range = &validated[p->design == 1 ? 0 : 1 + p->disturbance_rejection];
+    char a[32], b[32], c[32];
+    if (range->low <= step * (1.0 + 1e-9) && step <= range->high * (1.0 + 1e-9)) return 0;
+    if (range->low > 0.0)
+        model_fail(MODEL_OK, warning, size,
+                   "communication step size = %s s lies outside the range where this controller form (%s) was "
+                   "shown to hold: %s .. %s s",
+                   repr_double(step, a), range->form, format_g(range->low, 6, b), format_g(range->high, 6, c));
+    else
+        model_fail(MODEL_OK, warning, size,
+                   "communication step size = %s s lies outside the range where this controller form (%s) was "
+                   "shown to hold: up to %s s",
+                   repr_double(step, a), range->form, format_g(range->high, 6, c));
+    return 1;
+}
+
+/* ---- SampledHOSMC ---- */
+
+ModelStatus sampled_hosmc_build(SampledHOSMC *c, const ControllerParameters *p, char *message, size_t size)
+{
+    (void)message;
+    (void)size;
+    if (p->observer == 0)
+        high_gain_observer_gains(p->eps, &p->nominal, c->gains);
+    else
+        chain_observer_gains(p->eps, c->gains);
+    sampled_hosmc_reset(c, p);
+    return MODEL_OK;
+}
+
+void sampled_hosmc_reset(SampledHOSMC *c, const ControllerParameters *p)
+{
+    const ActuatorParameters *n = &p->nominal;
+    const double x0[3] = {p->xhat1_0, p->xhat2_0, p->xhat3_0};
+    c->estimate[0] = x0[0];
+    c->estimate[1] = x0[1];
+    /* q3 of eq. (32) with d1 = 0 for observer (34) */
+    c->estimate[2] = p->observer == 0 ? x0[2] : (n->ks * (x0[2] - x0[0]) - n->c * x0[1]) / n->m;
+    c->v_in = 0.0;
+    c->s = 0.0;
+    c->u_applied = 0.0;
+    c->measurement = x0[0];
+    c->samples = 0;
+    c->step = 0.0;
+    memset(c->history, 0, sizeof c->history);
+    c->derivatives_seen = 0;
+    memset(c->deviation, 0, sizeof c->deviation);
+    memset(c->sums, 0, sizeof c->sums);
+    c->feedback = 0.0;
+    c->previous_feedback = 0.0;
+    c->limited = 0;
+}
+
+void sampled_hosmc_state_estimate(const SampledHOSMC *c, const ControllerParameters *p, double x[3])
+{
+    estimate_in_x(c->estimate, p, x); /* the same expression, (q1, q2, q1 + (m q3 + c q2)/ks) */
+}
+
+ModelStatus sampled_hosmc_reference(const SampledHOSMC *c, const ControllerParameters *p, const double reference[4],
+                                    int seen, double out[4], char *message, size_t size)
+{
+    if (p->reference_derivatives == 1 || (p->reference_derivatives == 0 && seen)) {
+        memcpy(out, reference, 4 * sizeof *out);
+        return MODEL_OK;
+    }
+    if (c->samples < 3 || c->step <= 0.0) {
+        out[0] = reference[0];
+        out[1] = out[2] = out[3] = 0.0;
+        return MODEL_OK;
+    }
+    const double samples[4] = {reference[0], c->history[0], c->history[1], c->history[2]};
+    return backward_derivatives(samples, c->step, out, message, size);
+}
+
+ModelStatus sampled_hosmc_feedback(const SampledHOSMC *c, const ControllerParameters *p, double error, double force,
+                                   double *v, double sums[2], double *s, char *message, size_t size)
+{
+    double samples, period, gains[4], kv, value;
+    int averaging;
+    ModelStatus status = feedback_schedule(c->step, p, &samples, &period, &averaging, message, size);
+    if (status != MODEL_OK) return status;
+    implicit_gains(period, p, gains);
+    const double beta1 = gains[0], beta2 = gains[1], Gamma = gains[2], lam = gains[3];
+    const double sigma1 = c->sums[0], sigma2 = c->sums[1];
+    const double surface = error + beta1 * sigma1 + beta2 * sigma2;
+    const double predicted = (1.0 + beta1) * error + (beta1 + beta2) * sigma1 + beta2 * sigma2;
+    const double target = implicit_reaching(surface, period, Gamma, p->implicit_switching_gain);
+    if ((status = slow_gain(force, &p->nominal, &kv, message, size)) != MODEL_OK) return status;
+    if ((status = divide(predicted - target, period * kv, &value, message, size)) != MODEL_OK) return status;
+    *v = value;
+    /* anti-windup: no summing while the held voltage is at the limit and the error pushes further */
+    if ((double)c->limited * error > 0.0) {
+        sums[0] = sigma1;
+        sums[1] = sigma2;
+    } else {
+        sums[0] = sigma1 + error;
+        sums[1] = sigma2 + sigma1;
+    }
+    *s = lam * lam * surface;
+    return MODEL_OK;
+}
+
+ModelStatus sampled_hosmc_sample(SampledHOSMC *c, const ControllerParameters *p, double measured_force,
+                                 const double reference[4], double *v_in, char *message, size_t size)
+{
+    const ActuatorParameters *nominal = &p->nominal;
+    const int seen = c->derivatives_seen || (reference[1] != 0.0 || reference[2] != 0.0 || reference[3] != 0.0);
+    double ref[4], deviation[3], transient[3], model[4], at_mid[4], uff;
+    ModelStatus status = sampled_hosmc_reference(c, p, reference, seen, ref, message, size);
+    if (status != MODEL_OK) return status;
+    if (c->samples) {
+        memcpy(deviation, c->deviation, sizeof deviation);
+    } else { /* the reference model starts at the first measured force (-0.0 for a zero derivative, as Python) */
+        deviation[0] = measured_force - ref[0];
+        deviation[1] = -ref[1];
+        deviation[2] = -ref[2];
+    }
+    const double pole = 3.0 * p->a;
+    start_transient_rhs(deviation, pole, transient);
+    model[0] = ref[0] + deviation[0];
+    model[1] = ref[1] + deviation[1];
+    model[2] = ref[2] + deviation[2];
+    model[3] = ref[3] + transient[2];
+    const double error = model[0] - measured_force;
+    double feedback = c->feedback, previous = c->previous_feedback, s = c->s;
+    double sums[2] = {c->sums[0], c->sums[1]};
+    if (c->step > 0.0) {
+        double samples, period;
+        int averaging;
+        if ((status = feedback_schedule(c->step, p, &samples, &period, &averaging, message, size)) != MODEL_OK)
+            return status;
+        /* Python's self.samples % samples == 0 on non-negative ints: fmod is exact, and the count is exact
+         * as a double below 2^53 samples */
+        if (fmod((double)c->samples, samples) == 0.0) {
+            double fresh;
+            status = sampled_hosmc_feedback(c, p, error, model[0], &fresh, sums, &s, message, size);
+            if (status != MODEL_OK) return status;
+            if (averaging) {
+                feedback = 0.5 * (fresh + previous);
+                previous = fresh;
+            } else {
+                feedback = previous = fresh;
+            }
+        }
+    }
+    const double half = 0.5 * c->step;
+    predict_reference(model, half, at_mid);
+    if ((status = feedforward(at_mid, p, &uff, message, size)) != MODEL_OK) return status;
+    const double u = uff + feedback;
+    const double wanted = at_mid[1] < 0.0 ? u / actuator_gamma(nominal) : u;
+    double v = wanted;
+    if (p->saturate_output) v = wanted > p->Vmax ? p->Vmax : (wanted < -p->Vmax ? -p->Vmax : wanted);
+    /* everything computed: store */
+    c->derivatives_seen = seen ? 1 : 0;
+    memcpy(c->deviation, deviation, sizeof c->deviation);
+    c->feedback = feedback;
+    c->previous_feedback = previous;
+    c->sums[0] = sums[0];
+    c->sums[1] = sums[1];
+    c->s = s;
+    c->limited = v < wanted ? 1 : (v > wanted ? -1 : 0);
+    c->measurement = measured_force;
+    c->history[2] = c->history[1];
+    c->history[1] = c->history[0];
+    c->history[0] = reference[0];
+    c->samples = c->samples + 1;
+    c->v_in = v;
+    /* The observer must see the input the plant gets, after the limit. */
+    c->u_applied = at_mid[1] < 0.0 ? v * actuator_gamma(nominal) : v;
+    *v_in = v;
+    return MODEL_OK;
+}
+
+ModelStatus sampled_hosmc_advance(SampledHOSMC *c, const ControllerParameters *p, double step, char *message,
+                                  size_t size)
+{
+    int n;
+    ModelStatus status = rk4_substeps(step, p->max_step, &n, message, size);
+    if (status != MODEL_OK) return status;
+    const double pole = 3.0 * p->a;
+    double deviation[3] = {c->deviation[0], c->deviation[1], c->deviation[2]};
+    double estimate[3] = {c->estimate[0], c->estimate[1], c->estimate[2]};
+    if ((status = rk4_advance(start_transient_callback, deviation, 3, step, n, &pole, message, size)) != MODEL_OK)
+        return status;
+    const ObserverInputs inputs = {c->measurement, c->u_applied, &p->nominal, c->gains};
+    status = rk4_advance(p->observer == 0 ? high_gain_observer_callback : uncertain_observer_callback, estimate, 3,
+                         step, n, &inputs, message, size);
+    if (status != MODEL_OK) return status;
+    memcpy(c->deviation, deviation, sizeof c->deviation);
+    memcpy(c->estimate, estimate, sizeof c->estimate);
+    if (c->step == 0.0) c->step = step;
+    return MODEL_OK;
+}

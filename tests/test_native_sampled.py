@@ -1,0 +1,708 @@
+"""Tier 1 and 3: the sampled-data design (design = 1) in C (sampled_control.c) against its Python twin.
+
+Every comparison is exact (bit for bit, NaN equal to NaN), as in tests/test_native_control.py:
+
+- each function of sampled_control.c against the function of ehsfmu.models.sampled_control of the
+  same name, on drawn arguments, failures with the Python exception's message (ZeroDivisionError,
+  OverflowError, ChamberVolumeError, the ValueError of too many RK4 sub-steps);
+- the controller SampledHOSMC on drawn states: its sample and advance give the Python values and
+  the whole Python state; on failure neither changes anything;
+- the C FMU part (HOSMCController_initialize/_step with design = 1) and the Python SampledHOSMC driven
+  as ehsfmu.fmi.adapter.SampledController drives it, in closed loop with the paper's plant, 2000 steps
+  per option set, every output and the whole state after every step;
+- the built FMUs (pythonfmu, native FMI 2.0 and FMI 3.0) with design = 1 through fmpy, each in closed
+  loop with its own copy of the plant: the same outputs, bit for bit, at every step;
+- the continuous closed loop (Python and C) refuses design = 1.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from ehsfmu.build import EDITIONS as EDITION_FOLDERS
+from ehsfmu.fmi.native_edition import find_compiler, to_ctypes
+from ehsfmu.models.interfaces import failure_message
+from ehsfmu.models.observers import oil_column_stiffness
+from ehsfmu.models.parameters import ActuatorParameters, ControllerParameters, PlantParameters
+from ehsfmu.models.plant import ChamberVolumeError, Plant
+from ehsfmu.models.reference import sine_reference
+from ehsfmu.models.sampled_control import (SampledHOSMC, backward_derivatives, controller_model, feedback_schedule,
+                                           feedforward, implicit_gains, implicit_reaching, slow_gain,
+                                           start_transient_rhs, step_warning)
+from native_hosmc import (D, D3, D4, FMU_PROTOTYPES, MESSAGE_SIZE, P_A, P_C, P_D, SIZE, STATUS,
+                          HOSMCControllerInstance, SampledHOSMCState, actuators, assert_identical, bind, bits,
+                          message_buffer)
+from sizes import examples, sized
+
+P_S = ctypes.POINTER(SampledHOSMCState)
+P_INT = ctypes.POINTER(ctypes.c_int)
+#: The controller's state, attribute by attribute (Python's SampledHOSMC, C's SampledHOSMC).
+FIELDS = ("estimate", "gains", "v_in", "s", "u_applied", "measurement", "samples", "step", "history",
+          "derivatives_seen", "deviation", "sums", "feedback", "previous_feedback", "limited")
+#: The outputs of HOSMCController after Vin: _diagnostics(model) = (*state_estimate(), s).
+OUTPUTS = ("Vin", "xhat1", "xhat2", "xhat3", "s")
+OK, DISCARD, ERROR = 0, 1, 2
+
+
+@pytest.fixture(scope="module")
+def c(native_models):
+    """The library with the prototypes of sampled_control.h and the FMU part of control.h."""
+    status, text = STATUS, ctypes.c_char_p
+    return bind(native_models, {**FMU_PROTOTYPES,
+        "start_transient_rhs": (None, [P_D, D, P_D]),
+        "feedback_schedule": (status, [D, P_C, P_D, P_D, P_INT, text, SIZE]),
+        "implicit_gains": (None, [D, P_C, P_D]),
+        "implicit_reaching": (D, [D, D, D, D]),
+        "slow_gain": (status, [D, P_A, P_D, text, SIZE]),
+        "feedforward": (status, [P_D, P_C, P_D, text, SIZE]),
+        "backward_derivatives": (status, [P_D, D, P_D, text, SIZE]),
+        "step_warning": (ctypes.c_int, [D, P_C, text, SIZE]),
+        "sampled_hosmc_build": (status, [P_S, P_C, text, SIZE]),
+        "sampled_hosmc_reset": (None, [P_S, P_C]),
+        "sampled_hosmc_state_estimate": (None, [P_S, P_C, P_D]),
+        "sampled_hosmc_reference": (status, [P_S, P_C, P_D, ctypes.c_int, P_D, text, SIZE]),
+        "sampled_hosmc_feedback": (status, [P_S, P_C, D, D, P_D, P_D, P_D, text, SIZE]),
+        "sampled_hosmc_sample": (status, [P_S, P_C, D, P_D, P_D, text, SIZE]),
+        "sampled_hosmc_advance": (status, [P_S, P_C, D, text, SIZE]),
+    })
+
+
+# ---- helpers ---------------------------------------------------------------------------------
+
+def call(function, *args):
+    """(status, result or message) of a Python call as the C functions report it: an ArithmeticError is
+    MODEL_DISCARD, a ValueError MODEL_ERROR, each with the FMU's text of the exception."""
+    try:
+        return OK, function(*args)
+    except ArithmeticError as error:
+        return DISCARD, failure_message(error)
+    except ValueError as error:
+        return ERROR, failure_message(error)
+
+
+def python_state(model: SampledHOSMC) -> list:
+    values = []
+    for name in FIELDS:
+        value = getattr(model, name)
+        values.extend(value if isinstance(value, tuple) else (value,))
+    return values
+
+
+def native_state(state: SampledHOSMCState) -> list:
+    values = []
+    for name in FIELDS:
+        value = getattr(state, name)
+        values.extend((value,) if isinstance(value, (int, float)) else tuple(value))
+    return values
+
+
+def assert_same_state(state: SampledHOSMCState, model: SampledHOSMC):
+    """Every attribute equal, bit for bit, the integers as integers."""
+    native, python = native_state(state), python_state(model)
+    assert [bits(v) for v in native] == [bits(float(v)) for v in python], (native, python)
+    assert (state.samples, state.derivatives_seen, state.limited) == \
+        (model.samples, model.derivatives_seen, model.limited)
+
+
+def to_native(model: SampledHOSMC) -> SampledHOSMCState:
+    """The C struct holding the Python controller's state."""
+    state = SampledHOSMCState()
+    for name in FIELDS:
+        value = getattr(model, name)
+        if isinstance(value, tuple):
+            getattr(state, name)[:] = value
+        else:
+            setattr(state, name, value)
+    return state
+
+
+def check(status, message, expected, native_values=None):
+    """The C call's status and (on success) values, or (on failure) message, are the Python call's."""
+    assert status == expected[0], (status, message.value, expected)
+    if status == OK:
+        if native_values is not None:
+            assert_identical(native_values, expected[1] if isinstance(expected[1], tuple) else (expected[1],))
+    else:
+        assert message.value.decode() == expected[1]
+
+
+# ---- strategies ----------------------------------------------------------------------------
+
+steps = st.one_of(st.floats(1e-5, 5e-3), st.sampled_from([1e-5, 1e-4, 5e-4, 1e-3, 2e-3, 5e-3]))
+valve_bandwidths = st.one_of(st.just(0.0), st.floats(1.0, 1e4), st.sampled_from([600.0, 1e-170]))
+
+
+def sampled_controllers(max_step=st.floats(1e-6, 1e-2), x0=st.floats(-5e3, 5e3), valve=valve_bandwidths,
+                        eps=st.floats(1e-3, 0.1)):
+    """Valid parameter sets of design 1 over every option (1e-170 rad/s: w*w underflows, Python's
+    ZeroDivisionError in the valve's feedforward)."""
+    return st.builds(
+        ControllerParameters, nominal=actuators, observer=st.sampled_from([0, 1]), eps=eps,
+        a=st.floats(0.1, 100.0), saturate_output=st.booleans(), Vmax=st.floats(0.1, 20.0), xhat1_0=x0,
+        xhat2_0=st.floats(-1e4, 1e4), xhat3_0=x0, max_step=max_step, design=st.just(1),
+        sampled_bandwidth=st.floats(1e-3, 1.0), reaching_ratio=st.floats(1e-3, 100.0),
+        implicit_switching_gain=st.one_of(st.just(0.0), st.floats(0.0, 1e5)),
+        reference_derivatives=st.sampled_from([0, 1, 2]), valve_bandwidth=valve,
+        valve_damping=st.floats(1e-3, 3.0))
+
+
+@st.composite
+def forces(draw, actuator):
+    """A force mostly inside the open force interval of ``actuator``, sometimes outside or at its ends."""
+    low, high = actuator.force_limits
+    return draw(st.one_of(st.floats(0.999 * low, 0.999 * high), st.floats(0.999 * low, 0.999 * high),
+                          st.floats(-5.0 * high, 5.0 * high), st.sampled_from([low, high])))
+
+
+@st.composite
+def sampled_states(draw, p: ControllerParameters) -> SampledHOSMC:
+    """A Python SampledHOSMC of ``p`` in a drawn state (every attribute)."""
+    model = SampledHOSMC(p)
+    low, high = p.nominal.force_limits
+    inside = st.floats(0.9 * low, 0.9 * high)
+    model.estimate = (draw(inside), draw(st.floats(-1e5, 1e5)), draw(st.floats(-3e4, 3e4)))
+    model.v_in, model.s = draw(st.floats(-20.0, 20.0)), draw(st.floats(-1e6, 1e6))
+    model.u_applied = draw(st.floats(-30.0, 30.0))
+    model.measurement = draw(inside)
+    model.samples = draw(st.one_of(st.integers(0, 4), st.integers(0, 10 ** 7)))
+    model.step = draw(st.one_of(st.just(0.0), steps))
+    model.history = tuple(draw(st.floats(-3e3, 3e3)) for _ in range(3))
+    model.derivatives_seen = draw(st.sampled_from([0, 1]))
+    model.deviation = (draw(st.floats(-2e3, 2e3)), draw(st.floats(-1e5, 1e5)), draw(st.floats(-1e7, 1e7)))
+    model.sums = (draw(st.floats(-1e3, 1e3)), draw(st.floats(-1e6, 1e6)))
+    model.feedback, model.previous_feedback = draw(st.floats(-20.0, 20.0)), draw(st.floats(-20.0, 20.0))
+    model.limited = draw(st.sampled_from([-1, 0, 1]))
+    return model
+
+
+references = st.tuples(st.floats(-3e3, 3e3), st.floats(-1e4, 1e4), st.floats(-1e5, 1e5), st.floats(-1e6, 1e6))
+# the derivative inputs unconnected (zero) half of the time: what reference_derivatives 0 and 2 are for
+sampled_references = st.one_of(references, st.tuples(st.floats(-3e3, 3e3), st.just(0.0), st.just(0.0), st.just(0.0)))
+finite = st.floats(-1e6, 1e6)
+
+
+# ---- the module's functions ------------------------------------------------------------------
+
+@settings(max_examples=examples(300), deadline=None)
+@given(deviation=st.tuples(finite, finite, finite), pole=st.floats(0.0, 1e3))
+def test_start_transient_rhs_is_bit_identical(c, deviation, pole):
+    out = D3()
+    c.start_transient_rhs(D3(*deviation), pole, out)
+    assert_identical(out, start_transient_rhs(0.0, deviation, pole))
+
+
+def native_schedule(c, step, p):
+    samples, period, averaging, message = D(), D(), ctypes.c_int(), message_buffer()
+    status = c.feedback_schedule(step, to_ctypes(p), ctypes.byref(samples), ctypes.byref(period),
+                                 ctypes.byref(averaging), message, MESSAGE_SIZE)
+    return status, message, (samples.value, period.value, bool(averaging.value))
+
+
+@settings(max_examples=examples(500), deadline=None)
+@given(p=sampled_controllers(),
+       step=st.one_of(steps, st.floats(1e-9, 1.0), st.sampled_from([0.0, 5e-324, 1e-300, 1e300])))
+def test_feedback_schedule_is_bit_identical(c, p, step):
+    """(M, T, averaging) for every step; a zero step is ZeroDivisionError, a step so short that T_osc/h
+    overflows is round()'s OverflowError, as in Python."""
+    status, message, native = native_schedule(c, step, p)
+    expected = call(feedback_schedule, step, p)
+    check(status, message, expected)
+    if status == OK:
+        samples, period, averaging = expected[1]
+        assert type(samples) is int
+        assert_identical(native[:2], (float(samples), period))
+        assert native[2] == averaging
+
+
+def test_feedback_schedule_rounds_half_to_even_as_python(c):
+    """Steps with T_osc/h exactly k + 1/2: Python's round() gives the even neighbour, so for even k the
+    period has k samples where rounding half away from zero (C's round()) would give k + 1."""
+    p = ControllerParameters(design=1)
+    oscillation = math.pi / math.sqrt(oil_column_stiffness(p.nominal))
+    ties = []
+    for k in range(1, 60):
+        step = oscillation / (k + 0.5)
+        for _ in range(8):  # the neighbours of the nearest double, towards the exact tie
+            if oscillation / step == k + 0.5:
+                ties.append((k, step))
+                break
+            step = math.nextafter(step, math.inf if oscillation / step > k + 0.5 else -math.inf)
+    even = [(k, step) for k, step in ties if k % 2 == 0]
+    assert len(even) >= 10  # the test sees real ties, not near misses
+    for k, step in ties:
+        status, _, (samples, period, _) = native_schedule(c, step, p)
+        assert status == OK
+        assert samples == feedback_schedule(step, p)[0] == (k if k % 2 == 0 else k + 1)
+        assert bits(period) == bits(feedback_schedule(step, p)[1])
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(p=sampled_controllers(), period=st.floats(1e-6, 1e-1))
+def test_implicit_gains_are_bit_identical(c, p, period):
+    out = D4()
+    c.implicit_gains(period, to_ctypes(p), out)
+    assert_identical(out, implicit_gains(period, p))
+
+
+@settings(max_examples=examples(500), deadline=None)
+@given(s=st.one_of(finite, st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, -0.0])),
+       period=st.floats(1e-6, 1e-1), Gamma=st.floats(0.0, 1e5), rho=st.one_of(st.just(0.0), st.floats(0.0, 1e6)))
+def test_implicit_reaching_is_bit_identical(c, s, period, Gamma, rho):
+    """s_{j+1} inside and outside the dead zone, on its edges +-T rho, zero, NaN and infinities."""
+    dead = period * rho
+    for value in (s, dead, -dead, math.nextafter(dead, math.inf), -math.nextafter(dead, math.inf)):
+        assert_identical([c.implicit_reaching(value, period, Gamma, rho)],
+                         [implicit_reaching(value, period, Gamma, rho)])
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(data=st.data(), actuator=actuators)
+def test_slow_gain_is_bit_identical(c, data, actuator):
+    """k_v(F) inside the force interval, ChamberVolumeError with the Python text outside."""
+    force = data.draw(forces(actuator))
+    value, message = D(), message_buffer()
+    status = c.slow_gain(force, to_ctypes(actuator), ctypes.byref(value), message, MESSAGE_SIZE)
+    check(status, message, call(slow_gain, force, actuator), [value.value])
+
+
+@settings(max_examples=examples(500), deadline=None)
+@given(data=st.data(), p=sampled_controllers())
+def test_feedforward_is_bit_identical(c, data, p):
+    """u_ff with and without the valve's terms (valve_bandwidth 0 and > 0, ZeroDivisionError where w^2
+    underflows), ChamberVolumeError outside the force interval."""
+    model = (data.draw(forces(p.nominal)), *data.draw(st.tuples(st.floats(-1e4, 1e4), st.floats(-1e6, 1e6),
+                                                                 st.floats(-1e8, 1e8))))
+    u, message = D(), message_buffer()
+    status = c.feedforward(D4(*model), to_ctypes(p), ctypes.byref(u), message, MESSAGE_SIZE)
+    check(status, message, call(feedforward, model, p), [u.value])
+
+
+@settings(max_examples=examples(500), deadline=None)
+@given(samples=st.tuples(*[st.floats(-3e3, 3e3)] * 4),
+       step=st.one_of(steps, st.floats(1e-120, 1e-100), st.sampled_from([0.0, 1e-110, 5e-324])))
+def test_backward_derivatives_are_bit_identical(c, samples, step):
+    """Newton's backward differences; ZeroDivisionError where h^3 (or h) underflows to zero, as in Python."""
+    out, message = D4(), message_buffer()
+    status = c.backward_derivatives(D4(*samples), step, out, message, MESSAGE_SIZE)
+    check(status, message, call(backward_derivatives, samples, step), out)
+
+
+def test_backward_derivatives_are_exact_for_a_cubic(c):
+    """The estimate the FMU uses for an F_ref-only host: a cubic's derivatives at the newest sample."""
+    h = 1e-3
+
+    def cubic(t):
+        return 1200.0 + 5.0 * t + 30.0 * t * t + 400.0 * t ** 3
+
+    samples, out, message = [cubic(-k * h) for k in range(4)], D4(), message_buffer()
+    assert c.backward_derivatives(D4(*samples), h, out, message, MESSAGE_SIZE) == OK
+    assert list(out) == pytest.approx([1200.0, 5.0, 60.0, 2400.0], rel=1e-6)
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(design=st.sampled_from([0, 1]), variant=st.sampled_from([0, 1, 2]),
+       step=st.one_of(steps, st.floats(1e-7, 1.0), st.sampled_from([1e-4, 2e-3, 1e-4 * (1.0 + 1e-9), 2e-3 * 1.01])))
+def test_step_warning_is_the_python_text(c, design, variant, step):
+    p = ControllerParameters(design=design, disturbance_rejection=variant)
+    message = message_buffer()
+    written = c.step_warning(step, to_ctypes(p), message, MESSAGE_SIZE)
+    expected = step_warning(step, p)
+    assert (message.value.decode() if written else None) == expected
+
+
+def test_step_warning_names_the_range_of_each_form(c):
+    message = message_buffer()
+    assert c.step_warning(5e-3, to_ctypes(ControllerParameters(design=1)), message, MESSAGE_SIZE) == 1
+    assert message.value.decode().endswith("(sampled-data) was shown to hold: 0.0001 .. 0.002 s")
+    assert c.step_warning(1e-3, to_ctypes(ControllerParameters(disturbance_rejection=2)), message, MESSAGE_SIZE)
+    assert message.value.decode().endswith("(extended-state observer) was shown to hold: up to 0.0001 s")
+    assert c.step_warning(1e-3, to_ctypes(ControllerParameters(design=1)), message, MESSAGE_SIZE) == 0
+
+
+# ---- SampledHOSMC on drawn states --------------------------------------------------------------
+
+@settings(max_examples=examples(300), deadline=None)
+@given(p=sampled_controllers())
+def test_build_reset_and_state_estimate_are_the_python_constructors(c, p):
+    """The state after SampledHOSMC(p) (gains, initial estimate of either observer) and its estimate."""
+    state, message, x = SampledHOSMCState(), message_buffer(), D3()
+    assert c.sampled_hosmc_build(ctypes.byref(state), to_ctypes(p), message, MESSAGE_SIZE) == OK
+    model = SampledHOSMC(p)
+    assert_same_state(state, model)
+    c.sampled_hosmc_state_estimate(ctypes.byref(state), to_ctypes(p), x)
+    assert_identical(x, model.state_estimate())
+    drawn = SampledHOSMC(p)
+    drawn.samples, drawn.step, drawn.sums, drawn.limited = 7, 1e-3, (1.0, 2.0), 1
+    dirty = to_native(drawn)
+    c.sampled_hosmc_reset(ctypes.byref(dirty), to_ctypes(p))
+    drawn.reset()
+    assert_same_state(dirty, drawn)
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(data=st.data(), p=sampled_controllers(), reference=sampled_references, seen=st.sampled_from([0, 1]))
+def test_reference_is_bit_identical(c, data, p, reference, seen):
+    """The reference and its derivatives for each reference_derivatives mode (inputs, backward differences,
+    zero before four samples or before the first step)."""
+    model = data.draw(sampled_states(p))
+    state, out, message = to_native(model), D4(), message_buffer()
+    status = c.sampled_hosmc_reference(ctypes.byref(state), to_ctypes(p), D4(*reference), seen, out, message,
+                                       MESSAGE_SIZE)
+    check(status, message, call(model._reference, reference, seen), out)
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(data=st.data(), p=sampled_controllers(), error=st.floats(-1e3, 1e3))
+def test_feedback_is_bit_identical(c, data, p, error):
+    """(v_j, sums, lambda^2 s_j) of the implicit law, the anti-windup of each limit flag, with the sign term
+    or without; ChamberVolumeError where the reference model leaves the force interval."""
+    model = data.draw(sampled_states(p))
+    assume(model.step > 0.0)
+    force = data.draw(forces(p.nominal))
+    state, v, sums, s, message = to_native(model), D(), (D * 2)(), D(), message_buffer()
+    status = c.sampled_hosmc_feedback(ctypes.byref(state), to_ctypes(p), error, force, ctypes.byref(v), sums,
+                                      ctypes.byref(s), message, MESSAGE_SIZE)
+    expected = call(model._feedback, error, force)
+    check(status, message, expected)
+    if status == OK:
+        assert_identical((v.value, *sums, s.value), (expected[1][0], *expected[1][1], expected[1][2]))
+
+
+@settings(max_examples=examples(500), deadline=None)
+@given(data=st.data(), p=sampled_controllers(), reference=sampled_references)
+def test_sample_is_bit_identical_and_a_failure_changes_nothing(c, data, p, reference):
+    """sample() on drawn states: the voltage and the whole state after it as in Python; where it fails
+    (the reference model or a measured force outside the force interval, a vanished divisor) the same
+    message, and neither controller has changed."""
+    model = data.draw(sampled_states(p))
+    measured = data.draw(forces(p.nominal))
+    state, v_in, message = to_native(model), D(), message_buffer()
+    before = python_state(model)
+    status = c.sampled_hosmc_sample(ctypes.byref(state), to_ctypes(p), measured, D4(*reference), ctypes.byref(v_in),
+                                    message, MESSAGE_SIZE)
+    expected = call(model.sample, measured, reference)
+    check(status, message, expected, [v_in.value])
+    assert_same_state(state, model)
+    if status != OK:
+        assert python_state(model) == before
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(data=st.data(), p=sampled_controllers(max_step=st.floats(1e-5, 1e-3)), step=steps)
+def test_advance_is_bit_identical_and_a_failure_changes_nothing(c, data, p, step):
+    """advance() over steps of 1e-5 .. 5e-3 s (with RK4 sub-steps where h > max_step); the first advance
+    fixes the step. An observer driven out of the force interval fails as in Python, state unchanged."""
+    model = data.draw(sampled_states(p))
+    model.measurement = data.draw(st.one_of(st.just(model.measurement), forces(p.nominal)))
+    state, message = to_native(model), message_buffer()
+    before = python_state(model)
+    status = c.sampled_hosmc_advance(ctypes.byref(state), to_ctypes(p), step, message, MESSAGE_SIZE)
+    check(status, message, call(model.advance, step))
+    assert_same_state(state, model)
+    if status != OK:
+        assert python_state(model) == before
+
+
+def test_too_many_sub_steps_is_the_python_value_error_and_changes_nothing(c):
+    p = ControllerParameters(design=1, max_step=1e-8)
+    model = SampledHOSMC(p)
+    model.sample(1000.0, (1200.0, 400.0, 0.0, 0.0))
+    state, message = to_native(model), message_buffer()
+    before = python_state(model)
+    status = c.sampled_hosmc_advance(ctypes.byref(state), to_ctypes(p), 2e-3, message, MESSAGE_SIZE)
+    with pytest.raises(ValueError) as raised:
+        model.advance(2e-3)
+    assert status == ERROR
+    assert message.value.decode() == str(raised.value)
+    assert "communication step size = 0.002 is invalid with max_step = 1e-08" in str(raised.value)
+    assert python_state(model) == before
+    assert_same_state(state, model)
+
+
+@pytest.mark.parametrize("where", ["first sample", "feedback"])
+def test_a_chamber_volume_failure_in_sample_is_the_python_message_and_changes_nothing(c, where):
+    """A measured force beyond the cylinder's end: at the first sample the reference model starts there
+    (the feedforward fails); later the reference model's own value fails in the feedback's slow gain.
+    The derivative inputs are non-zero, so the failed sample must not have recorded them either."""
+    p = ControllerParameters(design=1)
+    model = SampledHOSMC(p)
+    beyond = 2.0 * p.nominal.force_limits[1]
+    reference = (1200.0, 400.0, -800.0, 1600.0)
+    if where == "feedback":
+        model.sample(1000.0, (1200.0, 0.0, 0.0, 0.0))
+        model.advance(1e-3)
+        model.deviation = (beyond, 0.0, 0.0)  # the reference model beyond the end (a drawn state)
+    state, v_in, message = to_native(model), D(), message_buffer()
+    before = python_state(model)
+    status = c.sampled_hosmc_sample(ctypes.byref(state), to_ctypes(p), beyond if where == "first sample" else 1000.0,
+                                    D4(*reference), ctypes.byref(v_in), message, MESSAGE_SIZE)
+    with pytest.raises(ChamberVolumeError) as raised:
+        model.sample(beyond if where == "first sample" else 1000.0, reference)
+    assert status == DISCARD
+    assert message.value.decode() == failure_message(raised.value)
+    assert message.value.decode().startswith("ChamberVolumeError: ")
+    assert python_state(model) == before and model.derivatives_seen == 0
+    assert_same_state(state, model)
+
+
+# ---- the FMU part in closed loop: HOSMCController_initialize/_step with design = 1 ----------------
+
+def run_loop(c, params: ControllerParameters, step: float, steps: int, offset=1200.0, amplitude=200.0, omega=2.0,
+             derivatives=True, plant_actuator=None):
+    """The C FMU part and the Python model of the adapter (controller_model) in closed loop with the paper's
+    plant, as SampledController drives them: every output and the whole controller state compared after
+    initialization and after every step. ``derivatives`` False leaves dF_ref .. d3F_ref unconnected (zero).
+
+    Returns the number of steps completed (a numerical failure ends the run, in both alike, with the same
+    message and state) and the Python model.
+    """
+    plant = Plant(PlantParameters(actuator=plant_actuator or ActuatorParameters()))
+    instance = HOSMCControllerInstance()
+    instance.params = to_ctypes(params)
+    message = message_buffer()
+    model = controller_model(params)
+    assert isinstance(model, SampledHOSMC)
+
+    def inputs(k):
+        reference = sine_reference(k * step, offset, amplitude, omega)
+        values = (plant.outputs()["F"], *(reference if derivatives else (reference[0], 0.0, 0.0, 0.0)))
+        for name, value in zip(("F_meas", "F_ref", "dF_ref", "d2F_ref", "d3F_ref"), values):
+            setattr(instance.io, name, value)
+        return values
+
+    def publish(values):  # SampledController._publish with HOSMCController's _diagnostics
+        v_in = model.sample(values[0], values[1:])
+        return (v_in, *model.state_estimate(), model.s)
+
+    def compare(status, expected):
+        assert status == expected[0]
+        if status != OK:
+            assert message.value.decode() == expected[1]
+        else:
+            assert_identical([getattr(instance.io, name) for name in OUTPUTS], expected[1])
+        assert_same_state(instance.sampled, model)
+
+    values = inputs(0)
+    expected = call(publish, values)
+    compare(c.HOSMCController_initialize(ctypes.byref(instance), 0.0, message, MESSAGE_SIZE), expected)
+    if expected[0] != OK:
+        return 0, model
+    assert_identical(instance.controller.estimate, (0.0, 0.0, 0.0))  # design 0's member is left alone
+    for k in range(steps):
+        try:
+            plant.advance(step, instance.io.Vin)
+        except ChamberVolumeError:  # a drawn set drove the plant to a cylinder end
+            return k, model
+        values = inputs(k + 1)
+        snapshot = dict(model.__dict__)  # the adapter's undo (SampledController.step)
+
+        def advance_and_publish():
+            model.advance(step)
+            return publish(values)
+
+        expected = call(advance_and_publish)
+        status = c.HOSMCController_step(ctypes.byref(instance), k * step, step, message, MESSAGE_SIZE)
+        if expected[0] != OK:
+            assert status == expected[0] and message.value.decode() == expected[1], f"step {k}"
+            model.__dict__.update(snapshot)  # the harness restores the C instance too: not compared here
+            return k, model
+        compare(status, expected)
+    return steps, model
+
+
+OPTIONS = [dict(reference_derivatives=r, saturate_output=sat, valve_bandwidth=w, implicit_switching_gain=rho,
+                observer=o)
+           for r in (0, 1, 2) for sat in (False, True) for w in (0.0, 600.0) for rho, o in ((0.0, 0), (50.0, 1))]
+
+
+def _option_id(o):
+    return "rd{reference_derivatives}-sat{saturate_output:d}-w{valve_bandwidth:g}-rho{implicit_switching_gain:g}" \
+           "-obs{observer}".format(**o)
+
+
+@pytest.mark.parametrize("options", OPTIONS, ids=_option_id)
+@pytest.mark.parametrize("step", [1e-3, 2e-4], ids=["h=1ms", "h=0.2ms"])
+def test_the_fmu_part_runs_bit_identical_in_closed_loop(c, options, step):
+    """2000 steps of the C FMU part and the Python SampledHOSMC around the paper's plant, every option, with
+    and without RK4 sub-steps (max_step = 1e-4 s): exact. Vmax = 3 V puts the start at the limit
+    (anti-windup); reference_derivatives 0 runs with the derivative inputs unconnected for the first half
+    (backward differences), then connected."""
+    params = ControllerParameters(design=1, Vmax=3.0, xhat1_0=1000.0, xhat3_0=1010.0, **options)
+    steps = sized(2000, 4000)
+    completed, model = run_loop(c, params, step, steps, derivatives=options["reference_derivatives"] != 2)
+    assert completed == steps
+    assert model.samples == steps + 1 and model.step == step
+    if options["reference_derivatives"] != 2:
+        assert model.derivatives_seen == 1
+
+
+def test_reference_derivatives_auto_switches_to_the_inputs_when_they_appear(c):
+    """reference_derivatives = 0: backward differences while the derivative inputs are zero (a host that
+    connects F_ref only), the inputs from the first sample where one is non-zero; both in C and Python."""
+    params = ControllerParameters(design=1)
+    half = sized(500, 1000)
+    completed, model = run_loop(c, params, 1e-3, half, derivatives=False)
+    assert completed == half and model.derivatives_seen == 0
+    completed, model = run_loop(c, params, 1e-3, half, derivatives=True)
+    assert completed == half and model.derivatives_seen == 1
+
+
+def test_the_fmu_part_tracks_the_reference_at_a_millisecond(c):
+    """Not only identical: the design does its job at h = 1 ms on the paper's plant (fig3's sine), the step
+    where the paper's law diverges."""
+    params = ControllerParameters(design=1)
+    step, steps = 1e-3, 3000
+    completed, model = run_loop(c, params, step, steps)
+    assert completed == steps
+    # the last sample's measured force against the reference sampled with it
+    assert abs(model.measurement - model.history[0]) < 1.0, (model.measurement, model.history[0])
+
+
+@settings(max_examples=examples(30), deadline=None)
+@given(params=sampled_controllers(max_step=st.floats(2e-5, 2e-4), x0=st.floats(0.0, 2.5e3),
+                                  valve=st.one_of(st.just(0.0), st.floats(100.0, 5e3))),
+       step=steps, offset=st.floats(0.0, 3000.0), amplitude=st.floats(0.0, 500.0), omega=st.floats(0.0, 20.0),
+       derivatives=st.booleans())
+def test_the_fmu_part_runs_bit_identical_on_drawn_parameters(c, params, step, offset, amplitude, omega, derivatives):
+    """200 steps in closed loop on drawn parameter sets and steps of 1e-5 .. 5e-3 s: exact (a drawn set may
+    fail numerically: then both fail at the same step with the same message)."""
+    run_loop(c, params, step, 200, offset, amplitude, omega, derivatives)
+
+
+def test_the_fmu_part_of_design_0_is_unchanged_by_the_sampled_member(c):
+    """design = 0 still runs HOSMC in `controller` and leaves `sampled` as it was (zero)."""
+    instance = HOSMCControllerInstance()
+    instance.params = to_ctypes(ControllerParameters(xhat1_0=1000.0))
+    instance.io.F_meas, instance.io.F_ref = 1000.0, 1200.0
+    message = message_buffer()
+    assert c.HOSMCController_initialize(ctypes.byref(instance), 0.0, message, MESSAGE_SIZE) == OK
+    assert c.HOSMCController_step(ctypes.byref(instance), 0.0, 1e-4, message, MESSAGE_SIZE) == OK
+    assert instance.controller.last_step == 1e-4 and instance.controller.estimate[0] != 0.0
+    assert native_state(instance.sampled) == native_state(SampledHOSMCState())
+
+
+# ---- the built FMUs: pythonfmu, native FMI 2.0, native FMI 3.0 with design = 1 ------------------
+
+class EditionLoop:
+    """One built HOSMCController FMU through fmpy (FMU2Slave or FMU3Slave), parameters set by type."""
+
+    def __init__(self, path, version: int, parameters: dict, inputs: dict):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+
+        from ehsfmu.cosim.instances import shared_callbacks
+
+        description = read_model_description(str(path))
+        self.variables = {v.name: v for v in description.modelVariables}
+        self.version = version
+        self.unzipped = extract(str(path))
+        common = dict(guid=description.guid, unzipDirectory=self.unzipped,
+                      modelIdentifier=description.coSimulation.modelIdentifier, instanceName=f"sampled{version}")
+        if version == 2:
+            self.fmu = FMU2Slave(**common)
+            self.fmu.instantiate(callbacks=shared_callbacks())
+            self.fmu.setupExperiment(startTime=0.0)
+            self.fmu.enterInitializationMode()
+        else:
+            self.fmu = FMU3Slave(**common)
+            self.fmu.instantiate()
+            self.fmu.enterInitializationMode(startTime=0.0)
+        for name, value in {**parameters, **inputs}.items():
+            self.set(name, value)
+        self.fmu.exitInitializationMode()
+
+    def set(self, name, value):
+        variable = self.variables[name]
+        kind = variable.type
+        if self.version == 2:
+            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean}[kind]
+        else:
+            setter = {"Float64": self.fmu.setFloat64, "Int32": self.fmu.setInt32, "Boolean": self.fmu.setBoolean}[kind]
+        setter([variable.valueReference], [value])
+
+    def outputs(self):
+        refs = [self.variables[name].valueReference for name in OUTPUTS]
+        return list(self.fmu.getReal(refs) if self.version == 2 else self.fmu.getFloat64(refs))
+
+    def step(self, t, h):
+        self.fmu.doStep(t, h)
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+EDITIONS = (("pythonfmu", 2), ("native", 2), ("fmi3", 3))
+
+
+@pytest.mark.fmu
+@pytest.mark.skipif(find_compiler() is None, reason="no C compiler: no native edition")
+@pytest.mark.parametrize("parameters,step", [
+    ({"design": 1}, 1e-3),
+    ({"design": 1, "reference_derivatives": 2, "saturate_output": True, "Vmax": 3.0, "valve_bandwidth": 600.0,
+      "implicit_switching_gain": 50.0, "observer": 1}, 2e-3),
+    ({"design": 1, "reference_derivatives": 0, "max_step": 5e-5}, 2.5e-4),
+], ids=["defaults-1ms", "options-2ms", "auto-substeps-0.25ms"])
+def test_the_built_fmus_with_design_1_are_bit_identical_in_every_edition(built, parameters, step):
+    """300 steps of each edition's HOSMCController.fmu with design = 1 through fmpy, each in closed loop with
+    its own copy of the paper's plant (so a difference anywhere would show in every later step): Vin,
+    xhat1..3 and s equal bit for bit in the pythonfmu, native FMI 2.0 and native FMI 3.0 builds."""
+    derivatives = parameters.get("reference_derivatives", 0) != 2
+    traces = []
+    for edition, version in EDITIONS:
+        path = built / "fmus" / EDITION_FOLDERS[edition] / "HOSMCController.fmu"
+        plant = Plant(PlantParameters())
+
+        def inputs(k):
+            reference = sine_reference(k * step, 1200.0, 200.0, 2.0)
+            derivative = reference[1:] if derivatives else (0.0, 0.0, 0.0)
+            return dict(F_meas=plant.outputs()["F"], F_ref=reference[0], dF_ref=derivative[0],
+                        d2F_ref=derivative[1], d3F_ref=derivative[2])
+
+        fmu = EditionLoop(path, version, parameters, inputs(0))
+        rows = [fmu.outputs()]
+        for k in range(300):
+            plant.advance(step, rows[-1][0])
+            for name, value in inputs(k + 1).items():
+                fmu.set(name, value)
+            fmu.step(k * step, step)
+            rows.append(fmu.outputs())
+        fmu.close()
+        traces.append(np.array(rows))
+    pythonfmu, native, fmi3 = traces
+    assert np.all(np.isfinite(pythonfmu))
+    assert np.array_equal(native.view(np.uint64), pythonfmu.view(np.uint64))
+    assert np.array_equal(fmi3.view(np.uint64), pythonfmu.view(np.uint64))
+    assert np.ptp(pythonfmu[:, 0]) > 0.1  # the voltage moved: something was compared
+
+
+# ---- the continuous closed loop has no design 1 -----------------------------------------------
+
+def test_the_python_continuous_loop_refuses_design_1():
+    from ehsfmu.studies.continuous import NO_CONTINUOUS_FORM, closed_loop_rhs, simulate_closed_loop
+    from ehsfmu.models.parameters import ReferenceParameters
+
+    with pytest.raises(ValueError, match="no continuous-time form") as raised:
+        simulate_closed_loop(controller=ControllerParameters(design=1), stop_time=0.01)
+    assert str(raised.value) == NO_CONTINUOUS_FORM
+    with pytest.raises(ValueError, match="no continuous-time form"):
+        closed_loop_rhs(PlantParameters(), ControllerParameters(design=1), ReferenceParameters())
+    closed_loop_rhs(PlantParameters(), ControllerParameters(), ReferenceParameters())  # design 0 runs
+
+
+def test_the_compiled_continuous_loop_refuses_design_1_with_the_python_text():
+    from ehsfmu.studies.continuous import NO_CONTINUOUS_FORM
+    from ehsfmu.studies.continuous_compiled import CompiledSolverUnavailable, compiled_closed_loop
+
+    try:
+        with pytest.raises(RuntimeError) as raised:
+            compiled_closed_loop(controller=ControllerParameters(design=1), stop_time=0.01)
+    except CompiledSolverUnavailable as error:
+        pytest.skip(f"no compiled continuous loop here: {error}")
+    assert NO_CONTINUOUS_FORM in str(raised.value)
