@@ -23,8 +23,9 @@ from dataclasses import fields
 
 import pytest
 from conftest import load_adapter
-from hypothesis import given, settings
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
+from hypothesis.errors import InvalidArgument
 
 from ehsfmu.models.interfaces import failure_message
 from ehsfmu.fmi.native_edition import ctypes_structure, to_ctypes
@@ -488,17 +489,23 @@ class Twins:
         assert status == DISCARD, (python_failure, self.message.value)
         assert python_failure.endswith(self.message.value.decode()), (python_failure, self.message.value)
 
+    #: How :meth:`run` ended: every step taken, the Python model failed (and the C part with the same
+    #: message, at the same step), or the test's own plant of a closed loop left its force range.
+    COMPLETED, MODEL_FAILED, PLANT_LEFT_RANGE = "completed", "model failed", "plant left its range"
+
     def run(self, steps, inputs):
         """Initialize, then step with h = steps[k]; the inputs ``inputs(t, outputs)`` (outputs: the Python
         edition's last outputs) are set at initialization and before each step. Every output is compared
-        after initialization and after every step. Returns the number of steps taken."""
+        after initialization and after every step. Returns the number of steps taken and compared; how
+        the run ended is ``self.outcome`` (also a hypothesis event, so ``--hypothesis-show-statistics``
+        shows how often each happens)."""
         t = self.start_time
         if self.inputs:
             self.set_inputs(inputs(t, None))
         python_failure, status = self.initialize()
         if python_failure is not None:
             self.assert_failure_agrees(python_failure, status)
-            return 0
+            return self._ended(self.MODEL_FAILED, 0)
         assert status == OK, self.message.value
         assert_same(self.c_outputs(), self.python_outputs())
         for k, h in enumerate(steps):
@@ -506,15 +513,23 @@ class Twins:
                 try:
                     self.set_inputs(inputs(t, self.python_outputs()))
                 except ChamberVolumeError:  # the plant of a closed loop left its force range
-                    return k
+                    return self._ended(self.PLANT_LEFT_RANGE, k)
             python_failure, status = self.step(t, h)
             if python_failure is not None:
                 self.assert_failure_agrees(python_failure, status)
-                return k
+                return self._ended(self.MODEL_FAILED, k)
             assert status == OK, self.message.value
             assert_same(self.c_outputs(), self.python_outputs())
             t = t + h
-        return len(steps)
+        return self._ended(self.COMPLETED, len(steps))
+
+    def _ended(self, outcome: str, steps: int) -> int:
+        self.outcome = outcome
+        try:
+            event(f"{self.name}: {outcome}")
+        except InvalidArgument:  # not inside a hypothesis test
+            pass
+        return steps
 
 
 def synthetic_inputs(offset, amplitude, reference_params):
@@ -560,7 +575,10 @@ def test_pi_controller_fmu_runs_bit_identical(c, p, start, h, offset, amplitude,
     twins = Twins(c, "PIController", p, start)
     inputs = ClosedLoop() if closed else synthetic_inputs(offset, amplitude, ReferenceParameters())
     steps = twins.run([h] * 200, inputs)
-    assert closed or steps == 200
+    # the PI model has no failure of its own: all 200 steps, unless the closed loop's plant (the test's,
+    # not the twins') leaves its force range, and then only after steps that were compared
+    assert twins.outcome == Twins.COMPLETED and steps == 200 or (
+        closed and twins.outcome == Twins.PLANT_LEFT_RANGE and steps >= 1), (twins.outcome, steps)
 
 
 @settings(max_examples=examples(30), deadline=None)
@@ -573,7 +591,11 @@ def test_piobc_controller_fmu_runs_bit_identical(c, p, start, h, offset, amplitu
     with the same message."""
     twins = Twins(c, "PIOBCController", p, start)
     inputs = ClosedLoop() if closed else synthetic_inputs(offset, amplitude, ReferenceParameters())
-    twins.run([h] * 200, inputs)
+    steps = twins.run([h] * 200, inputs)
+    # an early end is the Python model's failure reproduced by the C part (checked in run), or the test's
+    # plant leaving its range after compared steps: never a run that compared nothing and passed
+    assert (twins.outcome == Twins.COMPLETED and steps == 200 or twins.outcome == Twins.MODEL_FAILED
+            or (closed and twins.outcome == Twins.PLANT_LEFT_RANGE and steps >= 1)), (twins.outcome, steps)
 
 
 @pytest.mark.parametrize("h", [1e-4, 3.3e-4, 2e-3])
