@@ -147,13 +147,37 @@ def test_ctrl_c_during_a_long_run_leaves_a_readable_file_whose_last_row_is_compl
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
     assert stderr.count("\n") == 1 and "interrupted at t = " in stderr and "rows before it are in" in stderr
-    with open(output) as handle:
-        rows = list(csv.reader(handle))
-    header, body = rows[0], rows[1:]
+    assert_complete_csv(output.read_bytes(), "the {} rows before it are in", stderr)
+
+
+def assert_complete_csv(data: bytes, count_text: str, message: str) -> None:
+    """A CSV file of the writer, every row whole: the last line ends with its newline, every field is the
+    ``%.17g`` text of its value (a field cut short reads as another number, so parsing alone cannot tell),
+    one time per step of 1e-4 s, and the number of rows ``message`` reports (``count_text`` with {})."""
+    assert data.endswith(b"\n"), data[-200:]  # a row cut anywhere, its final field too, has no newline yet
+    lines = data.decode().splitlines()
+    header, body = lines[0].split(","), [line.split(",") for line in lines[1:]]
     assert len(body) > 1000 and all(len(r) == len(header) for r in body)
+    for row in (body[0], body[len(body) // 2], body[-1]):
+        assert all("%.17g" % float(v) == v and math.isfinite(float(v)) for v in row), row
     times = np.array([float(r[0]) for r in body])
-    assert np.allclose(np.diff(times), 1e-4) and all(math.isfinite(float(v)) for v in body[-1])
-    assert f"the {len(body)} rows before it are in" in stderr
+    assert np.allclose(np.diff(times), 1e-4)
+    assert count_text.format(len(body)) in message, message
+
+
+def test_the_complete_csv_check_tells_a_row_cut_inside_its_final_field(tmp_path):
+    """The check above on the writer's file of 1001 rows passes, and fails at every cut inside its last row."""
+    rows = np.column_stack([np.arange(1001) * 1e-4, np.sin(np.arange(1001.0)) * 1234.5678901234567])
+    sink = CsvSink(tmp_path / "rows.csv")
+    sink.open(["time", "plant.F"])
+    sink.consume(np.arange(len(rows)), rows)
+    sink.close()
+    text = (tmp_path / "rows.csv").read_bytes()
+    assert_complete_csv(text, "{} rows", "1001 rows")
+    last = text.rstrip(b"\n").rfind(b"\n") + 1
+    for cut in range(last + 1, len(text)):  # every cut inside the last row, its final field included
+        with pytest.raises(AssertionError):
+            assert_complete_csv(text[:cut], "{} rows", "1001 rows")
 
 
 @pytest.mark.fmu
