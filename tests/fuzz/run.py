@@ -99,6 +99,12 @@ def fuzz(binary: Path, corpus: list[Path], seconds: float, artifacts: Path, work
     stats["executions"] = int(executions.group(1)) if executions else 0
     counters = re.findall(r"cov: (\d+) ft: (\d+)", log)
     stats["cov"], stats["ft"] = (int(counters[-1][0]), int(counters[-1][1])) if counters else (0, 0)
+    # the replay of the kept corpus and the reproducers: how many inputs of each folder, and its coverage
+    stats["replayed"] = {Path(folder).name if Path(folder).parent.name != "regressions" else "regressions":
+                         int(count) for count, folder in re.findall(r"INFO:\s+(\d+) files found in (\S+)", log)
+                         if Path(folder) != found}
+    replay = re.search(r"INITED cov: (\d+)", log)
+    stats["replay_cov"] = int(replay.group(1)) if replay else 0
     return stats
 
 
@@ -166,8 +172,11 @@ def main(argv=None) -> int:
                          args.artifacts.resolve(), work)
             coverage = line_coverage(binary, work) if args.coverage else {}
             lines = ", ".join(f"{name} {percent:.1f} %" for name, percent in sorted(coverage.items()))
+            replayed = stats["replayed"]
             print(f"{target}: {stats['executions']} executions in {args.seconds:g} s, cov {stats['cov']}, "
-                  f"ft {stats['ft']}" + (f"; lines: {lines}" if lines else ""), flush=True)
+                  f"ft {stats['ft']}; replayed {replayed.get(target, 0)} corpus inputs and "
+                  f"{replayed.get('regressions', 0)} reproducers, cov {stats['replay_cov']} after the replay"
+                  + (f"; lines: {lines}" if lines else ""), flush=True)
             if stats["status"] != 0:
                 failures += 1
                 print(f"{target}: FOUND (exit status {stats['status']}), input kept in {args.artifacts}/\n"
