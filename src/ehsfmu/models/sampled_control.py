@@ -53,9 +53,10 @@ The nominal closed loop has the poles :math:`1/(1 + T\Gamma)` and :math:`1/(1 + 
 all inside the unit circle for every step.
 
 **Gains from the step** (one rule for every h, no table): :math:`\lambda = \kappa/T_d`,
-:math:`\Gamma = r_\Gamma\lambda` with :math:`T_d = T + 2\zeta_v/\omega_v` the feedback's delay
-(the period, plus the lag of a modelled servo valve of bandwidth :math:`\omega_v` and damping
-:math:`\zeta_v`, ``valve_bandwidth`` > 0), :math:`\kappa` = ``sampled_bandwidth`` (0.2),
+:math:`\Gamma = r_\Gamma\lambda` with :math:`T_d = T + 4\zeta_v/\omega_v` the feedback's delay
+(the period, plus twice the low-frequency lag :math:`2\zeta_v/\omega_v` of a modelled servo valve of
+bandwidth :math:`\omega_v` and damping :math:`\zeta_v`, ``valve_bandwidth`` > 0: the valve's phase
+lag grows faster than a delay's towards its bandwidth), :math:`\kappa` = ``sampled_bandwidth`` (0.2),
 :math:`r_\Gamma` = ``reaching_ratio`` (2).
 
 **Feedforward.** The inversion of the nominal model (4) along the reference model at the middle of
@@ -125,7 +126,9 @@ def implicit_gains(period: float, p: ControllerParameters) -> tuple[float, float
     """``(beta1, beta2, Gamma, lambda)`` of the surface and the reaching law for feedback period ``period``."""
     delay = period
     if p.valve_bandwidth > 0.0:
-        delay = delay + 2.0 * p.valve_damping / p.valve_bandwidth
+        # twice the valve's low-frequency lag 2*zeta/w: counted once, the loop rings at the HF actuator's
+        # velocity reversals (0.25 N, TV 1.7x the need on Fig. 3 at 1 ms); twice, 0.17 N within the need
+        delay = delay + 4.0 * p.valve_damping / p.valve_bandwidth
     lam = p.sampled_bandwidth / delay
     q = period * lam / (1.0 + period * lam)
     return 2.0 * q, q * q, p.reaching_ratio * lam, lam
