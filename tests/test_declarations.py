@@ -95,6 +95,7 @@ class _Driver:
     def __init__(self, path: Path, version: int):
         self.description = read_model_description(str(path))
         self.refs = {v.name: v.valueReference for v in self.description.modelVariables}
+        self.types = {v.name: v.type for v in self.description.modelVariables}
         self.inputs = [v.name for v in self.description.modelVariables if v.causality == "input"]
         self.outputs = [v.name for v in self.description.modelVariables if v.causality == "output"]
         self.version = version
@@ -119,12 +120,19 @@ class _Driver:
         if refs:
             (fmu.setReal if self.version == 2 else fmu.setFloat64)(refs, numbers)
 
+    def _set_parameters(self, fmu, parameters: dict):
+        for name, value in parameters.items():
+            setter = {"Real": "setReal", "Float64": "setFloat64", "Integer": "setInteger", "Int32": "setInt32",
+                      "Boolean": "setBoolean"}[self.types[name]]
+            getattr(fmu, setter)([self.refs[name]], [value])
+
     def _get(self, fmu) -> list[float]:
         return (fmu.getReal if self.version == 2 else fmu.getFloat64)([self.refs[n] for n in self.outputs])
 
-    def run(self, values: dict, after_step: dict | None = None):
+    def run(self, values: dict, after_step: dict | None = None, parameters: dict | None = None):
         """Outputs after initialization, after one step, and after setting ``after_step`` (no step)."""
         fmu = self._instance()
+        self._set_parameters(fmu, parameters or {})
         self._set(fmu, {n: values[n] for n in self.inputs})
         fmu.exitInitializationMode()
         initialized = self._get(fmu)
@@ -137,28 +145,57 @@ class _Driver:
         return initialized, stepped, unchanged
 
 
-@pytest.mark.parametrize("version", [2, 3])
-@pytest.mark.parametrize("name", NAMES)
-def test_perturbing_each_input_changes_exactly_the_outputs_declared_to_depend_on_it(built, name, version):
-    fmu = _fmu(built, "native" if version == 2 else "fmi3", name)
-    driver = _Driver(fmu, version)
-    declared = {u.variable.name: {v.name for v in u.dependencies if v.causality == "input"}
-                for u in driver.description.initialUnknowns}
-    base_initialized, base_stepped, _ = driver.run(BASE)
+def _measured_dependencies(driver: _Driver, parameters: dict | None = None) -> dict:
+    """The inputs each output's value after initialization changes with (each input perturbed alone); checks
+    on the way that inputs set after a step reach no output before the next step, and that a step sees them."""
+    base_initialized, base_stepped, _ = driver.run(BASE, parameters=parameters)
     measured = {output: set() for output in driver.outputs}
     for name_in in driver.inputs:
         values = dict(BASE, **{name_in: _perturbed(BASE[name_in])})
         perturbed = {n: _perturbed(BASE[n]) for n in driver.inputs}
-        initialized, stepped, after_setting = driver.run(values, after_step=perturbed)
+        initialized, stepped, after_setting = driver.run(values, after_step=perturbed, parameters=parameters)
         for output, before, after in zip(driver.outputs, base_initialized, initialized):
             if before != after:
                 measured[output].add(name_in)
         # inputs set after a step reach no output before the next step: Outputs dependencies=""
         assert after_setting == stepped, name_in
-    assert measured == declared
     if driver.inputs:  # the perturbation is large enough to be seen: every step depends on the inputs
-        _, stepped, _ = driver.run({n: _perturbed(v) for n, v in BASE.items()})
+        _, stepped, _ = driver.run({n: _perturbed(v) for n, v in BASE.items()}, parameters=parameters)
         assert stepped != base_stepped
+    return measured
+
+
+def _declared_dependencies(driver: _Driver) -> dict:
+    return {u.variable.name: {v.name for v in u.dependencies if v.causality == "input"}
+            for u in driver.description.initialUnknowns}
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("name", NAMES)
+def test_perturbing_each_input_changes_exactly_the_outputs_declared_to_depend_on_it(built, name, version):
+    driver = _Driver(_fmu(built, "native" if version == 2 else "fmi3", name), version)
+    assert _measured_dependencies(driver) == _declared_dependencies(driver)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_sampled_design_s_initial_outputs_depend_on_what_its_model_says(built, version):
+    """HOSMCController with design = 1, perturbing each input in initialization mode: at its first sample Vin
+    depends on every input (the reference model starts at F_meas, its jerk carries the reference's
+    derivatives), while the observer has not run and the surface is still zero."""
+    driver = _Driver(_fmu(built, "native" if version == 2 else "fmi3", "HOSMCController"), version)
+    measured = _measured_dependencies(driver, {"design": 1})
+    assert measured == {"Vin": set(driver.inputs), "xhat1": set(), "xhat2": set(), "xhat3": set(), "s": set()}
+
+
+@pytest.mark.xfail(strict=True, reason="INTERFACES['HOSMCController'] declares Vin <- F_ref .. d3F_ref at "
+                                       "initialization (design 0); design 1's Vin also depends on F_meas")
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_sampled_design_depends_on_no_input_it_does_not_declare(built, version):
+    """The declaration must cover both designs (design is a parameter, the description is one): fewer actual
+    dependencies than declared are allowed, an undeclared one is not."""
+    driver = _Driver(_fmu(built, "native" if version == 2 else "fmi3", "HOSMCController"), version)
+    measured, declared = _measured_dependencies(driver, {"design": 1}), _declared_dependencies(driver)
+    assert all(measured[output] <= declared[output] for output in driver.outputs), (measured, declared)
 
 
 # --- sources/ ---------------------------------------------------------------------------------

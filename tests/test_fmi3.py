@@ -330,6 +330,23 @@ def test_simulation_with_parameters_is_bit_identical_to_fmi2(build, name):
         "the parameters changed nothing"
 
 
+#: The sampled-data design of HOSMCController (design = 1), with its options off the defaults.
+SAMPLED_DESIGN = [{"design": 1},
+                  {"design": 1, "reference_derivatives": 2, "valve_bandwidth": 600.0, "implicit_switching_gain": 50.0,
+                   "saturate_output": True, "Vmax": 2.0, "observer": 1}]
+
+
+@pytest.mark.parametrize("parameters", SAMPLED_DESIGN, ids=["design1", "design1-options"])
+def test_the_sampled_design_is_bit_identical_to_fmi2(build, parameters):
+    """HOSMCController with design = 1 (sampled_control.c): the FMI 3.0 build computes what the FMI 2.0 build
+    computes, and not what design 0 computes."""
+    name = "HOSMCController"
+    fmi2, fmi3 = simulate(build(name, 2), name, parameters), simulate(build(name), name, parameters)
+    assert len(fmi3) == round(STOP / INTERVAL) + 1
+    assert_bit_identical(fmi2, fmi3)
+    assert not np.array_equal(simulate(build(name), name)["Vin"], fmi3["Vin"]), "design = 1 changed nothing"
+
+
 # ---- instantiation ----
 
 def test_instantiation_checks_the_token_and_refuses_event_mode(unzipped):

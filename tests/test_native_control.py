@@ -59,12 +59,15 @@ def c(native_models):
 # ---- strategies: valid parameter sets, estimates, references -------------------------------
 
 def controllers(eps=st.floats(1e-4, 1.0), max_step=st.floats(1e-6, 1e-2), x0=st.floats(-5e3, 5e3)):
+    """Parameter sets of the paper's law: design 0 (the FMU part below drives HOSMC; design 1, SampledHOSMC,
+    is tests/test_native_sampled.py's), disturbance_rejection 0 (tests/test_robust_native.py's variants)."""
     return st.builds(
         ControllerParameters, nominal=actuators, observer=st.sampled_from([0, 1]), eps=eps,
         a=st.floats(0.1, 100.0), Gamma=st.floats(0.0, 1e4), switching=st.sampled_from([0, 1, 2]),
         switching_gain=st.floats(0.0, 1e7), boundary_layer=st.floats(1e-2, 1e4), saturate_output=st.booleans(),
         Vmax=st.floats(0.1, 20.0), sampling_compensation=st.booleans(), xhat1_0=x0,
-        xhat2_0=st.floats(-1e4, 1e4), xhat3_0=x0, max_step=max_step)
+        xhat2_0=st.floats(-1e4, 1e4), xhat3_0=x0, max_step=max_step, disturbance_rejection=st.just(0),
+        design=st.just(0))
 
 
 @st.composite
@@ -206,6 +209,8 @@ def controller_state(model: HOSMC):
 
 def native_state(instance: HOSMCControllerInstance):
     k = instance.controller
+    sampled = instance.sampled  # design 0 leaves design 1's member as the harness zeroed it
+    assert not any(bytes(sampled)), "design 0 wrote into the SampledHOSMC member"
     return (*k.estimate, *k.gains, k.v_in, k.s, k.u_applied, k.last_step, k.measurement)
 
 

@@ -15,6 +15,7 @@ The native FMUs (the C models of ``native/models/`` behind ``harness/instance.c`
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shlex
@@ -103,6 +104,7 @@ class _Fmu:
 
         self.description = read_model_description(str(path))
         self.refs = {v.name: v.valueReference for v in self.description.modelVariables}
+        self.types = {v.name: v.type for v in self.description.modelVariables}
         self.outputs = [v.name for v in self.description.modelVariables if v.causality == "output"]
         _Fmu.count += 1
         self.name = f"native{_Fmu.count}"
@@ -118,8 +120,10 @@ class _Fmu:
         self.fmu.exitInitializationMode()
 
     def set(self, **values):
+        """Set variables by name, each with the setter of its type (Real, Integer, Boolean)."""
+        setters = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean}
         for name, value in values.items():
-            self.fmu.setReal([self.refs[name]], [value])
+            setters[self.types[name]]([self.refs[name]], [value])
 
     def get(self, *names):
         return self.fmu.getReal([self.refs[n] for n in names or self.outputs])
@@ -355,6 +359,53 @@ def test_one_step_of_ten_max_steps_equals_ten_steps_of_max_step(built, name):
     assert one.get() == many.get()  # bit-identical: 10 sub-steps of exactly max_step
     one.close()
     many.close()
+
+
+#: HOSMCController's sampled-data design (design = 1, sampled_control.c) with options off their defaults.
+SAMPLED = {"design": 1, "reference_derivatives": 2, "valve_bandwidth": 600.0, "implicit_switching_gain": 50.0,
+           "saturate_output": True, "Vmax": 2.0}
+
+
+def test_the_sampled_design_s_serialized_state_restores_another_instance_bit_identically(built):
+    """design = 1 keeps its state in the instance's SampledHOSMC member: FMU state and serialization carry it."""
+    first = _Fmu(_fmu(built, "HOSMCController"), **SAMPLED)
+    first.steps(0, 40, h=1e-3)
+    state = first.fmu.getFMUstate()
+    serialized = first.fmu.serializeFMUstate(state)
+    first.fmu.freeFMUstate(state)
+    at_state = first.get()
+    later = first.steps(40, 30, h=1e-3)
+    second = _Fmu(_fmu(built, "HOSMCController"), **SAMPLED)
+    second.steps(0, 3, h=1e-3)
+    restored = second.fmu.deSerializeFMUstate(serialized)
+    second.fmu.setFMUstate(restored)
+    second.fmu.freeFMUstate(restored)
+    assert second.get() == at_state
+    assert second.steps(40, 30, h=1e-3) == later
+    assert later[-1] != at_state
+    default = _Fmu(_fmu(built, "HOSMCController"))
+    assert default.steps(0, 70, h=1e-3)[-1] != later[-1]  # design = 1 ran, not design 0
+    for fmu in (first, second, default):
+        fmu.close()
+
+
+def test_the_sampled_design_over_variable_steps_gives_the_pythonfmu_fmus_outputs(built):
+    """design = 1 takes its feedback period from the first step; later steps of other sizes (with RK4
+    sub-steps) run the same in both editions, bit for bit."""
+    sizes = [1e-3, 3e-4, 2e-3, 1e-3, 7e-4, 1.5e-3]
+    rows = []
+    for edition in EDITIONS:
+        fmu = _Fmu(_fmu(built, "HOSMCController", edition), **SAMPLED)
+        fmu.set(**INPUTS["HOSMCController"])
+        t, trace = 0.0, []
+        for h in sizes * 4:
+            fmu.fmu.doStep(t, h)
+            t += h
+            trace.append(fmu.get())
+        rows.append(np.array(trace))
+        fmu.close()
+    assert np.all(np.isfinite(rows[1]))
+    assert np.array_equal(rows[1].view(np.uint64), rows[0].view(np.uint64))
 
 
 @pytest.mark.parametrize("name", ["EHSPlant", "HOSMCController", "PIOBCController"])
@@ -609,6 +660,54 @@ def test_the_c_host_gets_the_fmus_errors_under_the_sanitizers(sanitized, hosts, 
     assert run.returncode == code, run.stderr
     for message in messages:
         assert message in run.stderr, run.stderr
+
+
+def test_the_sampled_design_runs_clean_under_the_sanitizers_and_computes_the_python_model(sanitized, hosts,
+                                                                                        tmp_path):
+    """HOSMCController with design = 1 (sampled_control.c) in the sanitized build, 500 steps of 1 ms in the C
+    host: no report, and every output the Python SampledHOSMC's, bit for bit (the sanitizers change no
+    arithmetic). The derivative inputs are unconnected (zero) for the first half: backward differences, then
+    the inputs (reference_derivatives = 0)."""
+    from fmpy import read_model_description
+
+    from ehsfmu.models.parameters import ControllerParameters
+    from ehsfmu.models.reference import sine_reference
+    from ehsfmu.models.sampled_control import SampledHOSMC
+
+    name, h, steps = "HOSMCController", 1e-3, 500
+    values = {"design": 1, "saturate_output": True, "Vmax": 4.0, "valve_bandwidth": 600.0,
+              "implicit_switching_gain": 20.0}
+    description = read_model_description(str(sanitized[name]))
+    variables = {v.name: v for v in description.modelVariables}
+    zipfile.ZipFile(sanitized[name]).extractall(tmp_path)
+    inputs = [v.name for v in description.modelVariables if v.causality == "input"]
+    outputs = [v.name for v in description.modelVariables if v.causality == "output"]
+    parameters = ",".join(f"i:{variables[k].valueReference}={v}" if variables[k].type == "Integer" else
+                          f"b:{variables[k].valueReference}={int(v)}" if variables[k].type == "Boolean" else
+                          f"{variables[k].valueReference}={v!r}" for k, v in values.items())
+    rows = []
+    for k in range(steps + 1):
+        reference = sine_reference(k * h, 1200.0, 200.0, 2.0)
+        measured = 1150.0 + 200.0 * math.sin(2.0 * (k * h - 0.05))
+        rows.append((measured, *(reference if k >= steps // 2 else (reference[0], 0.0, 0.0, 0.0))))
+    command = [str(hosts["host_asan"]), str(tmp_path / "binaries" / "linux64" / f"{name}.so"), description.guid,
+               (tmp_path / "resources").as_uri(), repr(h), ",".join(str(variables[n].valueReference) for n in inputs),
+               ",".join(str(variables[n].valueReference) for n in outputs), parameters]
+    feed = "".join(" ".join(repr(x) for x in row) + "\n" for row in rows)
+    run = subprocess.run(command, input=feed, capture_output=True, text=True, env=_sanitizer_environment())
+    assert not SANITIZER_REPORT.search(run.stderr), run.stderr[-4000:]
+    assert run.returncode == 0, run.stderr[-2000:]
+    got = np.array([[float(x) for x in line.split(",")] for line in run.stdout.split()])
+    model = SampledHOSMC(ControllerParameters(**values))
+    expected = []
+    for k, row in enumerate(rows):
+        if k:
+            model.advance(h)
+        expected.append((model.sample(row[0], row[1:]), *model.state_estimate(), model.s))
+    assert inputs == ["F_meas", "F_ref", "dF_ref", "d2F_ref", "d3F_ref"] and outputs[0] == "Vin"
+    assert got.shape == (steps + 1, 5)
+    assert np.array_equal(got.view(np.uint64), np.array(expected).view(np.uint64))
+    assert model.derivatives_seen == 1 and np.ptp(got[:, 0]) > 0.1
 
 
 # --- 7. memory and threads --------------------------------------------------------------------

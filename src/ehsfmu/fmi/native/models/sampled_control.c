@@ -42,6 +42,7 @@
  */
 #include "sampled_control.h"
 
+#include <limits.h>
 #include <math.h>
 #include <string.h>
 
@@ -111,7 +112,8 @@ ModelStatus feedback_schedule(double step, const ControllerParameters *p, double
 void implicit_gains(double period, const ControllerParameters *p, double gains[4])
 {
     double delay = period;
-    if (p->valve_bandwidth > 0.0) delay = delay + 2.0 * p->valve_damping / p->valve_bandwidth;
+    /* twice the valve's low-frequency lag 2 zeta / w (the Python model says why) */
+    if (p->valve_bandwidth > 0.0) delay = delay + 4.0 * p->valve_damping / p->valve_bandwidth;
     /* delay >= period > 0 and 1 + period lam >= 1: no division by zero */
     const double lam = p->sampled_bandwidth / delay;
     const double q = period * lam / (1.0 + period * lam);
@@ -357,7 +359,9 @@ ModelStatus sampled_hosmc_sample(SampledHOSMC *c, const ControllerParameters *p,
     c->history[2] = c->history[1];
     c->history[1] = c->history[0];
     c->history[0] = reference[0];
-    c->samples = c->samples + 1;
+    /* Python's int has no limit; 2^63 - 1 samples is out of any run's reach, but a deserialized FMU state is
+     * arbitrary bytes, and a signed overflow would be undefined behaviour */
+    if (c->samples < LLONG_MAX) c->samples = c->samples + 1;
     c->v_in = v;
     /* The observer must see the input the plant gets, after the limit. */
     c->u_applied = at_mid[1] < 0.0 ? v * actuator_gamma(nominal) : v;
