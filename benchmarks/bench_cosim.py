@@ -134,6 +134,7 @@ for line in sys.stdin:
     print(clock() - start, flush=True)
 for cosim in loaded.values():
     cosim.close()
+# each tree's own exit: an older tree's pythonfmu FMUs abort a normal exit, its exit_process skips it
 exit_process(0)
 '''
 
@@ -381,8 +382,31 @@ class Worker:
 # ---- extras -------------------------------------------------------------------------------------
 
 def trivial_package(workdir: Path) -> Path:
-    """The project's SSD with every FMU replaced by a trivial pythonfmu one with the same inputs and outputs."""
+    """The project's SSD with every FMU replaced by a trivial pythonfmu one with the same inputs and outputs.
+
+    The trivial FMUs' Linux binary is the status layer, as in the pythonfmu edition: pythonfmu's binary
+    alone writes into freed memory when the process exits (``fmi2_status_layer.c``, point 4).
+    """
     from pythonfmu import FmuBuilder
+
+    from ehsfmu.fmi.pythonfmu_edition import STATUS_LAYER_INNER, compile_status_layer
+
+    layer = compile_status_layer(workdir)
+
+    def with_layer(fmu: Path) -> Path:
+        if layer is None:  # no C compiler: pythonfmu's binary as it is
+            return fmu
+        target = fmu.parent / "layered" / fmu.name
+        target.parent.mkdir(exist_ok=True)
+        binary = f"binaries/linux64/{fmu.stem}.so"
+        with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as out:
+            for item in source.infolist():
+                data = source.read(item.filename)
+                if item.filename == binary:
+                    out.writestr(f"binaries/linux64/{STATUS_LAYER_INNER}", data)
+                    data = layer.read_bytes()
+                out.writestr(item.filename, data)
+        return target
 
     system = read_ssp(SSP)
     root = ET.parse(ROOT / "ssp" / "EHSForceControl.ssd").getroot()
@@ -392,7 +416,7 @@ def trivial_package(workdir: Path) -> Path:
         script = workdir / f"{name}.py"
         script.write_text(TRIVIAL.format(name=name, inputs=component.connector_names("input"),
                                          outputs=component.connector_names("output")))
-        fmus[component.source] = FmuBuilder.build_FMU(script, dest=workdir, needsExecutionTool=False)
+        fmus[component.source] = with_layer(FmuBuilder.build_FMU(script, dest=workdir, needsExecutionTool=False))
     for element in root.iter(f"{{{NS['ssd']}}}Component"):
         element.set("source", f"resources/{fmus[element.get('source')].name}")
         for bindings in element.findall("ssd:ParameterBindings", NS):
@@ -428,11 +452,11 @@ def fmpy_simulate_ssp() -> float:
 def peak_rss_of_child(steps: int) -> tuple[float, float]:
     """(wall time [s] of run(), peak RSS [MB]) of a native run of ``steps`` in a fresh process."""
     code = (f"import sys, time; sys.path.insert(0, {str(ROOT / 'src')!r});"
-            "from ehsfmu.cosim.master import CoSimulation, exit_process;"
+            "from ehsfmu.cosim.master import CoSimulation;"
             f"c = CoSimulation({str(NATIVE_SSP)!r}, 'fig3');"
             f"t = time.perf_counter(); r = c.run(step={STEP}, stop={steps * STEP});"
             "import resource; rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
-            "print(time.perf_counter() - t, rss); c.close(); exit_process(0)")
+            "print(time.perf_counter() - t, rss); c.close()")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     seconds, rss = out.split()
     return float(seconds), float(rss) / 1024.0
@@ -887,7 +911,4 @@ def breakdown(samples, notes, b, a, a_fmi) -> list[str]:
 
 
 if __name__ == "__main__":
-    from ehsfmu.cosim.master import exit_process
-
     main()
-    exit_process(0)

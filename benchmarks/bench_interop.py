@@ -33,7 +33,7 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from ehsfmu.fmi.pythonfmu_edition import FMU_SCRIPTS  # noqa: E402
 from ehsfmu.cosim.libcosim_engine import libcosim_available, simulate_ssp_libcosim  # noqa: E402
-from ehsfmu.cosim.master import exit_process, simulate_ssp  # noqa: E402
+from ehsfmu.cosim.master import simulate_ssp  # noqa: E402
 
 PACKAGES = {"EHSForceControl": None, "EHSForceControl_PIOBC": 2.5e-5, "EHSForceControl_PI": None}
 
@@ -158,4 +158,3 @@ if __name__ == "__main__":
     c_host()
     status_layer_cost()
     libcosim_match()
-    exit_process(0)

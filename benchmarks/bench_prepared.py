@@ -89,6 +89,7 @@ if PreparedSystem is not None:
         out["prepared_csv"] = timed(lambda: system.stream(os.path.join(tmp, "p.csv"), parameters=parameters,
                                                           stop=stop), repeats)
 print(json.dumps(out))
+# each tree's own exit: an older tree's pythonfmu FMUs abort a normal exit, its exit_process skips it
 exit_process(0)
 """
 

@@ -31,7 +31,6 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from ehsfmu.cosim.master import exit_process  # noqa: E402
 from ehsfmu.studies.sweep import build_study, parse_grid, parse_perturbation, run_study  # noqa: E402
 
 STOP = 5.0
@@ -103,6 +102,7 @@ table = [(r["controller"], r["draw"], r["status"], *(repr(float(r[c])) for c in
           ("max_error", "rms_error", "time_into_1pct", "peak_vin", "total_variation_vin"))) for r in rows]
 print(json.dumps({"wall": wall, "runs": len(rows), "failed": sum(r["status"] != "ok" for r in rows),
                   "digest": hashlib.sha256(repr(table).encode()).hexdigest()}))
+# each tree's own exit: an older tree's pythonfmu FMUs abort a normal exit, its exit_process skips it
 exit_process(0)
 """
 
@@ -200,4 +200,3 @@ if __name__ == "__main__":
                                                       args.ssp_dir.resolve()), args.robustness), flush=True)
     if args.scale:
         print(report_scale(scale(args.scale, args.ssp_dir.resolve()), args.scale), flush=True)
-    exit_process(0)

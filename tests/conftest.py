@@ -94,7 +94,6 @@ def pytest_sessionfinish(session, exitstatus):
         config._ehsfmu_unexpected_skips = unexpected
         if unexpected and session.exitstatus == pytest.ExitCode.OK:
             session.exitstatus = pytest.ExitCode.TESTS_FAILED
-    config._ehsfmu_exitstatus = int(session.exitstatus)
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
@@ -109,14 +108,6 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
                               "Install what they need (.ci/run), fix what they hide, or list them with the reason.")
     else:
         terminalreporter.line(f"CI: every skip is in {ALLOWED_SKIPS.relative_to(ROOT)} ({len(_SKIPS)} skipped)")
-
-
-def pytest_unconfigure(config):
-    """End the test process without the FMU binaries' native teardown (see ehsfmu.master.exit_process)."""
-    from ehsfmu.cosim.master import exit_process, fmus_loaded
-
-    if fmus_loaded():
-        exit_process(getattr(config, "_ehsfmu_exitstatus", 1))
 
 
 @pytest.fixture(scope="session")

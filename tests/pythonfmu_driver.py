@@ -6,11 +6,13 @@ loads) or ``alive`` (FMU2Slave, every FMU kept and stepped again after the last 
 RUNS_JSON a list of lists of FMU names. Prints one JSON line: by run (the names joined by
 commas), for every FMU its output rows and whether all the ``ehsfmu`` code its script
 runs comes from its own folder (``{"rows": [...], "own_code": true}``), or
-``{"error": message}``. It imports fmpy, never
-``ehsfmu``: the FMUs must run on the copies they ship, as in a host that has no ehsfmu.
+``{"error": message}``, also for a run whose process does not exit cleanly (each ends as
+a script ends, without ``os._exit``). It imports fmpy, never ``ehsfmu``: the FMUs must
+run on the copies they ship, as in a host that has no ehsfmu.
 """
 from __future__ import annotations
 
+import gc
 import json
 import os
 import shutil
@@ -122,9 +124,11 @@ def _child(fmu_dir: Path, mode: str, names: list[str], pipe: int) -> None:
         report = {"error": f"{type(error).__name__}: {error}"}
     os.write(pipe, json.dumps(report).encode())
     os.close(pipe)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)  # without pythonfmu's native teardown (see ehsfmu.cosim.master.exit_process)
+    # the interpreter's own exit, as a notebook's or a script's: the FMUs' exit handlers run and must
+    # not abort (the parent reads the wait status); the objects alive are frozen, not collected, to
+    # keep each of the runs short (ehsfmu.cosim.instances.exit_process does the same)
+    gc.freeze()
+    sys.exit(0)
 
 
 def _fork_run(fmu_dir: Path, mode: str, names: list[str]) -> dict:
@@ -141,6 +145,8 @@ def _fork_run(fmu_dir: Path, mode: str, names: list[str]) -> dict:
     _, status = os.waitpid(child, 0)
     if not chunks:
         return {"error": f"the process died (wait status {status})"}
+    if status != 0:
+        return {"error": f"the process did not exit cleanly after its run (wait status {status})"}
     return json.loads(b"".join(chunks))
 
 

@@ -354,9 +354,9 @@ from ehsfmu.studies.continuous import simulate_closed_loop
 simulate_closed_loop(stop_time=0.5)
 gc.collect()
 print("healthy")
-from ehsfmu.cosim.master import exit_process
-exit_process(0)
 """
+    # the script ends as any script ends: the interpreter's exit, with the FMU libraries' exit handlers, is
+    # part of a healthy process
     run = subprocess.run([sys.executable, "-X", "faulthandler", "-c", script], capture_output=True, text=True)
     assert run.returncode == 0 and "healthy" in run.stdout, run.stderr[-2000:]
 

@@ -437,11 +437,9 @@ start = rss()
 for _ in range(250):  # four FMUs each: 1000 instantiate/free
     cosim.run(step=1e-4, stop=2e-4)
 print(rss() - start)
-from ehsfmu.cosim.master import exit_process
-exit_process(0)
 """
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.returncode == 0, run.stderr[-2000:]  # a plain exit after 1000 cycles, too
     assert float(run.stdout.split()[-1]) < 40.0
 
 

@@ -20,8 +20,7 @@ from ehsfmu.studies.metrics import MetricsSink, tracking_metrics
 CLI = [sys.executable, "-m", "ehsfmu.cli"]
 #: Runs ehsfmu's CLI, then prints the process's peak resident memory [kB] on the last line of stdout.
 PEAK_RSS = ("import resource, sys\nfrom ehsfmu.cli import main\nstatus = main(sys.argv[1:])\n"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
-            "from ehsfmu.cosim.instances import exit_process\nexit_process(status)\n")
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\nsys.exit(status)\n")
 
 
 def _cli(*args, **kwargs):

@@ -16,7 +16,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 #include "fmi2Functions.h"
 
@@ -93,11 +92,9 @@ static fmi2Status set_parameters(fmi2SetRealTYPE *set_real, fmi2SetIntegerTYPE *
     return worst;
 }
 
-/* Ends the process without static destructors (see the end of main). */
+/* Ends the process as main's return does: exit() flushes the streams and runs every exit handler. */
 static void stop(int code) {
-    fflush(stdout);
-    fflush(stderr);
-    _exit(code);
+    exit(code);
 }
 
 #define LOAD(name)                                                                      \
@@ -145,8 +142,5 @@ int main(int argc, char **argv) {
     }
     fmi2Terminate(c);
     fmi2FreeInstance(c);
-    fflush(stdout);
-    /* Skip the static destructors: pythonfmu 0.7.0's binary can corrupt the heap when the
-     * process tears down the interpreter it embedded (see the README, "Process teardown"). */
-    _exit(0);
+    return 0;
 }

@@ -11,7 +11,7 @@ FMU's own work.
 
 Process-wide matters live here too: one extraction per FMU content (libraries are
 never unloaded, see :func:`extracted`), the FMI 2.0 logger callbacks shared by all
-instances, and :func:`exit_process`.
+instances, and :func:`exit_process`, the quick normal exit of a command.
 """
 from __future__ import annotations
 
@@ -211,8 +211,7 @@ def extracted(fmu_path: Path) -> str:
     The master never unloads an FMU's library: pythonfmu 0.7.0's binary leaves Python
     objects behind whose code lives in the library, so unloading it can corrupt the
     interpreter later. Reusing one path per FMU makes every instance share the one
-    loaded copy. Its C++ teardown is equally unsafe at interpreter exit: end a process
-    that ran FMUs with :func:`exit_process`.
+    loaded copy. The folder is removed at the process's exit.
     """
     import atexit
     import hashlib
@@ -225,10 +224,16 @@ def extracted(fmu_path: Path) -> str:
             # a process of its own (a forked worker too): workers extracting into one folder at once
             # would overwrite a library another worker has loaded
             _EXTRACT_ROOT[:] = [(os.getpid(), Path(tempfile.mkdtemp(prefix="ehsfmu_fmus_")))]
-            atexit.register(shutil.rmtree, _EXTRACT_ROOT[0][1], True)
+            atexit.register(_remove_extracted, *_EXTRACT_ROOT[0])
         target = _EXTRACT_ROOT[0][1] / digest[:16]
         _EXTRACTED[digest] = extract(str(fmu_path), unzipdir=str(target))
     return _EXTRACTED[digest]
+
+
+def _remove_extracted(owner: int, folder: Path) -> None:
+    """At exit, the extraction folder of ``owner``: a forked child inherits the handler, not the folder."""
+    if os.getpid() == owner:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def log_for(instance_name: str) -> list:
@@ -243,20 +248,27 @@ def fmus_loaded() -> bool:
 
 
 def exit_process(status: int) -> None:
-    """End the process with ``status`` without the native teardown of loaded FMU libraries.
+    """End the process with ``status``: the interpreter's normal exit, without its last garbage collection.
 
-    After pythonfmu FMUs ran, the interpreter's normal shutdown can abort with heap
-    corruption in the FMU binary's teardown (seen rarely, in short-lived processes).
-    This flushes the standard streams, removes the extracted FMUs and calls ``os._exit``.
+    Everything of a normal exit runs: the ``atexit`` handlers (the extracted FMUs are
+    removed), the interpreter's finalization, the FMU libraries' exit handlers. Left out
+    is the final collection of the objects still alive (frozen with ``gc.freeze``): the
+    finalizers of those in reference cycles do not run (with ``os._exit`` none did), and
+    that collection is most of the time a plain exit takes after a co-simulation. From
+    the end of ``ehsfmu simulate`` (0.05 s of fig3 on the native package) to the end of
+    its process, minimum and median of 24 runs: 0.03 and 0.07 s, against 0.13 and 0.25 s
+    for a plain exit and 0.01 and 0.04 s for ``os._exit``, which skips every handler.
+    Raises :class:`SystemExit`.
     """
+    import gc
+
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
-        except Exception:
+        except Exception:  # a closed or broken stream: the exit goes on
             pass
-    if _EXTRACT_ROOT and _EXTRACT_ROOT[0][0] == os.getpid():
-        shutil.rmtree(_EXTRACT_ROOT[0][1], ignore_errors=True)
-    os._exit(status)
+    gc.freeze()
+    sys.exit(status)
 
 
 def shared_callbacks():

@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cosim.master import exit_process, fmus_loaded
+from ..cosim.master import exit_process
 from .sweep import METRIC_COLUMNS, Study, build_study, run_one, run_study, write_rows
 
 __all__ = ["PERTURBED", "VARIANT_SETTINGS", "VARIANT_NAMES", "Contender", "contenders", "monte_carlo", "summary",
@@ -362,8 +362,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover - command line
-    code = main()
-    sys.stdout.flush()
-    if fmus_loaded():
-        exit_process(code)
-    sys.exit(code)
+    exit_process(main())  # a normal exit, without the last collection of what is alive (quicker)
