@@ -16,6 +16,7 @@ from ehsfmu.fmi.pythonfmu_edition import FMU_SCRIPTS, STATUS_LAYER_INNER
 from ehsfmu.cosim.libcosim_engine import libcosim_available, simulate_ssp_libcosim
 from ehsfmu.cosim.master import simulate_ssp
 from ehsfmu.cosim.ssp import read_ssp
+from doc_numbers import printed_interval
 from sizes import sized
 
 pytestmark = pytest.mark.fmu
@@ -40,7 +41,8 @@ def test_every_ssd_and_ssv_validates_against_the_ssp_1_0_schemas(root):
     ssd_schema = _schema("SystemStructureDescription.xsd")
     ssv_schema = _schema("SystemStructureParameterValues.xsd")
     documents = sorted((root / "ssp").glob("*.ssd")) + sorted((root / "ssp").glob("*/*.ssv"))
-    assert len(documents) == 6 + 4 * 9  # six SSDs; per scenario seven sets and the two HF controller sets
+    # eight SSDs; per scenario seven sets, the two HF controller sets and the two sampled-data sets
+    assert len(documents) == 8 + 4 * 11
     for path in documents:
         schema = ssd_schema if path.suffix == ".ssd" else ssv_schema
         document = etree.parse(str(path))
@@ -128,22 +130,69 @@ def test_get_and_set_fmu_state_rolls_back_every_internal_state(built, name):
 
 # --- libcosim -----------------------------------------------------------------------------
 
+#: docs/import-into-other-tools.md: on fig3 over (0, 5] s, libcosim's force differs from the master's
+#: Jacobi run by this fraction of the RMS of F (the PIOBC at h = 2.5e-5 s), and for HOSMC from the
+#: default Gauss-Seidel run by LIBCOSIM_GAUSS_SEIDEL; the largest difference (HOSMC) is 0.44 N.
+LIBCOSIM_JACOBI = {"EHSForceControl": "7.4e-5", "EHSForceControl_PI": "6.0e-5", "EHSForceControl_PIOBC": "2.6e-5"}
+LIBCOSIM_GAUSS_SEIDEL = "2.7e-4"
+LIBCOSIM_LARGEST = "0.44"
+DOCS_HORIZON = 5.0
+
+
+def _energy(x) -> float:
+    return float(np.sqrt(np.sum(np.asarray(x) ** 2)))
+
+
+def _check_against_the_docs(difference, force, stated: str, stop: float, force_over_the_docs_horizon) -> None:
+    """The difference of two runs' forces against the docs' fraction of the RMS of F over (0, 5] s.
+
+    At the docs' horizon: the fraction, to the digits printed (half a unit of the last one). Over
+    a shorter run (the reduced size): the sum of squares of the difference over (0, T] is part of
+    that over (0, 5], which the docs bound by (stated)^2 times the sum of squares of F over (0, 5]
+    (``force_over_the_docs_horizon``, the same run to 5 s): the shorter run's difference can only be
+    smaller, so the bound is the docs' own and no looser.
+    """
+    low, high = printed_interval(stated)
+    if stop == DOCS_HORIZON:
+        fraction = np.sqrt(np.mean(difference ** 2)) / np.sqrt(np.mean(force ** 2))
+        assert low <= fraction < high, (fraction, stated)
+    else:
+        assert _energy(difference) < high * _energy(force_over_the_docs_horizon()), stated
+
+
 @needs_libcosim
 @pytest.mark.parametrize("stem", PACKAGES)
 def test_libcosim_runs_every_package_and_matches_the_jacobi_master(built, stem):
+    """To the docs' 7.4e-5 (HOSMC), 6.0e-5 (PI), 2.6e-5 (PIOBC) of the RMS of F, and 2.7e-4 from Gauss-Seidel.
+
+    Both engines step the same FMUs with the same Jacobi scheme: the difference comes only from
+    libcosim initialising inside its first step (its t = 0 row is NaN), a transient whose largest
+    value is the docs' 0.44 N. A 1 % bound, as before, would let an error of the master 100x the
+    documented one pass.
+    """
     package = built / "ssp" / f"{stem}.ssp"
     # Jacobi adds a step of delay in the loop; PIOBC diverges with it at the packages' 1e-4 s. The
     # pythonfmu FMUs step in Python (~50 us a step in each engine): 1e4 steps of each at the reduced size.
     step = 2.5e-5 if stem == "EHSForceControl_PIOBC" else None
-    stop = sized(0.25 if stem == "EHSForceControl_PIOBC" else 1.0, 5.0 if stem == "EHSForceControl" else 1.0)
+    stop = sized(0.25 if stem == "EHSForceControl_PIOBC" else 1.0, DOCS_HORIZON)
     ours = simulate_ssp(package, "fig3", stop=stop, step=step, algorithm="jacobi")
     theirs = simulate_ssp_libcosim(package, "fig3", stop=stop, step=step)
     assert theirs.dtype.names == ours.dtype.names
     assert np.all(np.isnan(theirs[0].tolist()[1:]))
     np.testing.assert_array_equal(theirs["time"], ours["time"])
     force, reference = ours["plant.F"][1:], theirs["plant.F"][1:]
-    rms_difference = np.sqrt(np.mean((force - reference) ** 2))
-    assert rms_difference <= 0.01 * np.sqrt(np.mean(force ** 2))
+    # the same package's native FMUs (bit for bit the pythonfmu ones, test_native_fmus) to the docs' 5 s
+    native = built / "ssp" / "native" / f"{stem}.ssp"
+
+    def over_the_docs_horizon(algorithm="jacobi"):
+        return lambda: simulate_ssp(native, "fig3", stop=DOCS_HORIZON, step=step, algorithm=algorithm)["plant.F"][1:]
+
+    _check_against_the_docs(force - reference, force, LIBCOSIM_JACOBI[stem], stop, over_the_docs_horizon())
+    if stem == "EHSForceControl":
+        assert np.abs(force - reference).max() < printed_interval(LIBCOSIM_LARGEST)[1]
+        gauss_seidel = simulate_ssp(package, "fig3", stop=stop)["plant.F"][1:]
+        _check_against_the_docs(gauss_seidel - reference, gauss_seidel, LIBCOSIM_GAUSS_SEIDEL, stop,
+                                over_the_docs_horizon("gauss-seidel"))
     np.testing.assert_allclose(theirs["reference.F_ref"][1:], ours["reference.F_ref"][1:], rtol=1e-12)
 
 
@@ -255,7 +304,9 @@ def test_a_c_host_without_python_reproduces_the_python_host_controller_output(bu
     got = np.array([[float(x) for x in line.split(",")] for line in run.stdout.split()])
     expected = np.column_stack([python_host[f"controller.{n}"] for n in outputs])
     assert got.shape == expected.shape
-    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
+    # bit for bit, as docs/import-into-other-tools.md states: the host prints %.17g, which reads back
+    # to the same double, and both hosts drive the same FMU binary with the same inputs
+    assert got.tobytes() == expected.tobytes()
 
 
 def test_a_c_host_gets_fmi2error_with_the_message_for_a_bad_parameter_and_a_nan_input(built, c_host, tmp_path):
