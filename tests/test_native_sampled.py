@@ -219,26 +219,40 @@ def test_feedback_schedule_is_bit_identical(c, p, step):
         assert native[2] == averaging
 
 
-def test_feedback_schedule_rounds_half_to_even_as_python(c):
-    """Steps with T_osc/h exactly k + 1/2: Python's round() gives the even neighbour, so for even k the
-    period has k samples where rounding half away from zero (C's round()) would give k + 1."""
+def _exact_hits(numerator: float, ratio: float):
+    """The double h nearest to numerator/ratio for which numerator / h == ratio exactly, or None."""
+    step = numerator / ratio
+    for _ in range(8):  # the neighbours of the nearest double, towards the exact value
+        if numerator / step == ratio:
+            return step
+        step = math.nextafter(step, math.inf if numerator / step > ratio else -math.inf)
+    return None
+
+
+def test_feedback_schedule_is_bit_identical_at_the_jumps_of_m(c):
+    """M is an integer function of T_osc/h: where the ratio (T_osc/h or 0.9 T_osc/h) is exactly an integer or
+    a half-integer, the rounding rule decides (Python's round() is half-to-even, math.floor() exact at the
+    integer), and one double further M may jump. C gives Python's M and T there, and on both sides."""
     p = ControllerParameters(design=1)
     oscillation = math.pi / math.sqrt(oil_column_stiffness(p.nominal))
-    ties = []
-    for k in range(1, 60):
-        step = oscillation / (k + 0.5)
-        for _ in range(8):  # the neighbours of the nearest double, towards the exact tie
-            if oscillation / step == k + 0.5:
-                ties.append((k, step))
-                break
-            step = math.nextafter(step, math.inf if oscillation / step > k + 0.5 else -math.inf)
-    even = [(k, step) for k, step in ties if k % 2 == 0]
-    assert len(even) >= 10  # the test sees real ties, not near misses
-    for k, step in ties:
-        status, _, (samples, period, _) = native_schedule(c, step, p)
+    points = []
+    for numerator in (oscillation, 0.9 * oscillation):
+        for k in range(1, 60):
+            for ratio in (float(k), k + 0.5):
+                step = _exact_hits(numerator, ratio)
+                if step is not None:
+                    points += [math.nextafter(step, -math.inf), step, math.nextafter(step, math.inf)]
+    assert len(points) >= 3 * 100  # the test sees exact hits, not near misses
+    counts = []
+    for step in points:
+        status, _, (samples, period, averaging) = native_schedule(c, step, p)
+        expected = feedback_schedule(step, p)
         assert status == OK
-        assert samples == feedback_schedule(step, p)[0] == (k if k % 2 == 0 else k + 1)
-        assert bits(period) == bits(feedback_schedule(step, p)[1])
+        assert samples == expected[0] and bits(period) == bits(expected[1]) and averaging == expected[2], step
+        counts.append(samples)
+    jumps = sum(counts[i] != counts[i + 1] for i in range(0, len(counts) - 1, 3)) + \
+        sum(counts[i + 1] != counts[i + 2] for i in range(0, len(counts) - 2, 3))
+    assert jumps >= 20  # M changes across many of these points: the rule's edges are what is compared
 
 
 @settings(max_examples=examples(300), deadline=None)

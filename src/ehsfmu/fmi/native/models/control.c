@@ -59,6 +59,10 @@
  * rule; sigma is frozen while the held voltage sits at its limit and the error pushes further.
  * Every new value is computed first and stored at the end, so a failure leaves the state.
  *
+ * The FMU HOSMCController runs the model that params.design selects (as the adapter's
+ * ehsfmu.models.sampled_control.controller_model): HOSMC here for design 0, the sampled-data
+ * design of sampled_control.c for design 1.
+ *
  * Same order of operations as the Python module, term by term.
  */
 #include "control.h"
