@@ -7,6 +7,7 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -61,9 +62,9 @@ def test_the_default_cases_are_the_scenarios_the_realistic_actuator_and_robustne
     cases = default_cases(pi, draws=3, seed=5)
     assert [c.name for c in cases] == ["fig3", "fig6", "uncertain", "HF fig3", "HF fig6", "draw 0", "draw 1", "draw 2"]
     assert {c.ssp.name for c in cases[3:5]} == {"EHSForceControlHF_PI.ssp"}
-    robustness = build_study(built / "ssp" / "native" / "EHSForceControl.ssp", "fig3", monte_carlo=3, seed=5,
+    robustness = build_study(built / "ssp" / "native" / "EHSForceControl.ssp", "fig3", monte_carlo=5, seed=5,
                              perturbations=[(f"plant.{name}", 0.2) for name in PERTURBED])
-    assert [c.overrides for c in cases[5:]] == robustness.runs  # the draws of ehsfmu robustness, same seed
+    assert [c.overrides for c in cases[5:]] == robustness.runs[:3]  # ehsfmu robustness's first draws, same seed
 
 
 def test_a_package_without_its_realistic_twin_is_refused_unless_told(pi, tmp_path):
@@ -95,6 +96,32 @@ def test_the_same_seed_gives_the_same_best(few_cases):
     assert first.feasible and first.trials <= 20
     assert first.best == again.best and first.evaluation.worst == again.evaluation.worst
     assert other.best != first.best
+
+
+def test_screening_on_the_binding_cases_gives_the_search_that_runs_every_case(pi):
+    cases = [Case("fig3", pi, "fig3"), Case("fig6", pi, "fig6"), *draw_cases(pi, 4, seed=0)]
+    screened, full = (tune(cases, GAINS, steps=(STEP,), seed=2, trials=24, stop=STOP, screen=screen)
+                      for screen in (True, False))
+    assert screened.best == full.best and screened.evaluation.results == full.evaluation.results
+
+
+def _without_fmu_resources(entries):
+    """sys.path without the folders of pythonfmu FMUs other tests loaded here: dask's spawned workers inherit
+    sys.path and would import the FMU's copy of ehsfmu instead of the installed one (as in test_sweep)."""
+    import ehsfmu
+
+    package_root = Path(ehsfmu.__file__).resolve().parents[1]
+    return [e for e in entries if not (Path(e or ".") / "ehsfmu").is_dir() or Path(e or ".").resolve() == package_root]
+
+
+def test_a_dask_cluster_gives_the_local_best(few_cases, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    monkeypatch.setattr(sys, "path", _without_fmu_resources(sys.path))
+    local = tune(few_cases, GAINS, steps=(STEP,), seed=1, trials=10, stop=STOP, workers=2)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            remote = tune(few_cases, GAINS, steps=(STEP,), seed=1, trials=10, stop=STOP, scheduler=client)
+    assert remote.best == local.best and remote.evaluation.results == local.evaluation.results
 
 
 def test_a_range_where_every_point_chatters_is_reported_infeasible(few_cases, pi, tmp_path):

@@ -98,7 +98,9 @@ INFEASIBLE = 1e9
 #: The violation counted for a failed run.
 FAILURE_VIOLATION = 100.0
 #: Members of the optimizer's population per tuned parameter (scipy's ``popsize``).
-POPULATION_PER_PARAMETER = 10
+POPULATION_PER_PARAMETER = 6
+#: The optimizer's strategy, mutation (dithered between the two) and crossover probability.
+STRATEGY, MUTATION, RECOMBINATION = "best1bin", (0.5, 1.0), 0.7
 _METRICS = ("max_error", "total_variation_vin", "peak_vin")
 
 
@@ -134,8 +136,8 @@ class Case:
 
     def simulate_arguments(self, fixed: dict | None = None, tuned: dict | None = None) -> list[str]:
         """The ``ehsfmu simulate`` arguments that run this case with ``fixed`` and ``tuned`` (step and stop aside)."""
-        sets = [item for key, value in self.parameters(fixed, tuned).items() for item in ("--set", f"{key}={_text(value)}")]
-        return ["simulate", str(self.ssp), "--scenario", self.scenario, *sets]
+        sets = [("--set", f"{key}={_text(value)}") for key, value in self.parameters(fixed, tuned).items()]
+        return ["simulate", str(self.ssp), "--scenario", self.scenario, *(item for pair in sets for item in pair)]
 
 
 def hf_package(ssp) -> Path | None:
@@ -152,7 +154,7 @@ def hf_package(ssp) -> Path | None:
 
 
 def _realistic_package(ssp: Path, hf) -> Path | None:
-    """The package of the realistic-actuator cases: ``hf`` True → the twin (it must exist), False → none, a path → it."""
+    """The package of the realistic-actuator cases: ``hf`` True → the twin (it must exist), False → none, a path."""
     if hf is False or hf is None:
         return None
     if hf is not True:
@@ -233,7 +235,7 @@ def _inversion_variation(reference, actuator, window: float, stop: float, step: 
 
 def reference_need(case: Case, step: float | None = None, stop: float | None = None,
                    window: float = DEFAULT_WINDOW, fixed: dict | None = None) -> float:
-    """The reference's need on ``case``: the total variation after ``window`` of the voltage inverting the nominal model.
+    """The reference's need on ``case``: the total variation after ``window`` of the voltage inverting the model.
 
     The voltage that makes the model (4) with the case's actuator parameters (its scenario, ``fixed``,
     its own values: a perturbed plant's, or the realistic actuator's) track the case's reference
@@ -256,7 +258,7 @@ def chatter_limit(case: Case, step: float | None = None, stop: float | None = No
 
 
 def valve_limit(case: Case, fixed: dict | None = None) -> float:
-    """The valve's input range [V] on ``case``: ``plant.valve_input_range`` (realistic actuator), else ``plant.Vmax``."""
+    """The valve's input range [V] on ``case``: ``plant.valve_input_range`` (realistic actuator), else ``Vmax``."""
     values = _case_values(case, fixed)
     for key in ("plant.valve_input_range", "plant.Vmax"):
         if key in values:
@@ -613,7 +615,7 @@ def _check_bounds(bounds, cases, fixed: dict | None) -> None:
 
 
 def _population(trials: int, parameters: int) -> tuple[int, int]:
-    """scipy's ``popsize`` and ``maxiter`` for at most ``trials`` points: popsize × parameters (>= 5) × (maxiter + 1)."""
+    """scipy's ``popsize`` and ``maxiter`` for at most ``trials`` points: popsize × parameters × (maxiter + 1)."""
     popsize = max(1, min(POPULATION_PER_PARAMETER, trials // parameters))
     members = max(5, popsize * parameters)
     if trials < members:
@@ -623,28 +625,111 @@ def _population(trials: int, parameters: int) -> tuple[int, int]:
 
 
 class _Search:
-    """The optimizer's objective: points evaluated a generation at a time, each evaluation kept."""
+    """The optimizer's objective: a generation's points evaluated at once, every full evaluation kept.
 
-    def __init__(self, runs, bounds, fixed, window, runner):
+    Screening (``screen``): with ``updating="deferred"`` the trial of member i replaces member i only
+    if its energy is at most member i's (the targets, from scipy's callback; for the first generation
+    the initial population's largest). A trial is first run on the few case runs that bind the best
+    point so far (:meth:`binding`); if it is already worse than its target there, it is rejected
+    whatever the other cases give, and its energy on those runs (a lower bound of the whole one) is
+    what the optimizer sees. Every point that enters the population is run on every case, so the
+    search is the one without screening, at a fraction of the runs.
+    """
+
+    def __init__(self, runs, bounds, fixed, window, runner, screen: bool = True):
         self.runs, self.bounds, self.fixed, self.window, self.runner = runs, bounds, fixed, window, runner
+        self.screen, self.targets, self.best = screen, None, None
         self.evaluations: dict = {}
         self.trials = 0
 
     def point(self, coordinates) -> dict:
         return {bound.name: bound.value(c) for bound, c in zip(self.bounds, coordinates)}
 
-    def evaluate(self, points: list[dict]) -> list[Evaluation]:
-        keys = [tuple(point.items()) for point in points]
-        new = list({key: point for key, point in zip(keys, points) if key not in self.evaluations}.values())
-        for point, evaluation in zip(new, _evaluate_points(self.runs, new, self.runner, self.fixed, self.window)):
-            self.evaluations[tuple(point.items())] = evaluation
-        return [self.evaluations[key] for key in keys]
+    def observe(self, intermediate_result) -> None:
+        """scipy's callback after each generation: the population's energies, the next trials' targets."""
+        self.targets = np.array(intermediate_result.population_energies, dtype=float)
 
     def energies(self, population: np.ndarray) -> np.ndarray:
         """scipy's vectorized objective: ``population`` of shape (parameters, members)."""
         points = [self.point(column) for column in np.atleast_2d(population).T]
         self.trials += len(points)
-        return np.array([evaluation.energy for evaluation in self.evaluate(points)])
+        targets = self.targets if self.screen and self.targets is not None and len(self.targets) == len(points) \
+            else [math.inf] * len(points)
+        energies = np.array([evaluation.energy for evaluation in self.evaluate(points, targets)])
+        if self.targets is None:  # the initial population: the first trials face members at most this high
+            self.targets = np.full(len(points), energies.max())
+        return energies
+
+    def evaluate(self, points: list[dict], targets=None) -> list[Evaluation]:
+        """The evaluations of ``points``: on every case run, or on the binding ones if worse than its target there."""
+        targets = [math.inf] * len(points) if targets is None else targets
+        pending: dict = {}
+        for point, target in zip(points, targets):
+            if _key(point) not in self.evaluations:
+                pending[_key(point)] = (point, max(target, pending.get(_key(point), (None, -math.inf))[1]))
+        rejected, kept = self._screened([point for point, _ in pending.values()], [t for _, t in pending.values()])
+        self._run_fully([point for key, (point, _) in pending.items() if key not in rejected], kept)
+        return [self.evaluations.get(_key(point)) or rejected[_key(point)] for point in points]
+
+    def binding(self) -> list[int]:
+        """The case runs that bind the best point so far: its two largest max |e|, its two TVs nearest their limit."""
+        if self.best is None or not self.screen:
+            return []
+        results = self.best.results
+
+        def error(i):
+            return math.inf if results[i].status != "ok" else results[i].max_error
+
+        def margin(i):
+            result = results[i]
+            return math.inf if result.status != "ok" else result.total_variation_vin / result.run.chatter_limit
+
+        indices = range(len(results))
+        chosen = sorted(dict.fromkeys(sorted(indices, key=error, reverse=True)[:2] +
+                                      sorted(indices, key=margin, reverse=True)[:2]))
+        return chosen if len(chosen) < len(results) else []
+
+    def _results(self, points, indices) -> list[dict]:
+        """``{run index: CaseResult}`` of each point on the case runs ``indices``, in one batch."""
+        if not points or not indices:
+            return [{} for _ in points]
+        subset = [self.runs[i] for i in indices]
+        return [dict(zip(indices, evaluation.results))
+                for evaluation in _evaluate_points(subset, points, self.runner, self.fixed, self.window)]
+
+    def _screened(self, points, targets) -> tuple[dict, dict]:
+        """The points worse than their target on the binding case runs (``{key: partial Evaluation}``), and the
+        binding runs' results of the others (``{key: {run index: CaseResult}}``)."""
+        indices = self.binding()
+        if not indices or all(math.isinf(target) for target in targets):
+            return {}, {}
+        rejected, kept = {}, {}
+        for point, target, results in zip(points, targets, self._results(points, indices)):
+            partial = Evaluation(dict(point), tuple(results[i] for i in indices))
+            if partial.energy > target:
+                rejected[_key(point)] = partial
+            else:
+                kept[_key(point)] = results
+        return rejected, kept
+
+    def _run_fully(self, points, kept: dict) -> None:
+        """Run ``points`` on every case run they have no result of (``kept``) and keep their evaluations."""
+        every = range(len(self.runs))
+        screened = [point for point in points if _key(point) in kept]
+        fresh = [point for point in points if _key(point) not in kept]
+        rest = [i for i in every if i not in next(iter(kept.values()), {})]
+        found = {_key(point): {**kept[_key(point)], **results}
+                 for point, results in zip(screened, self._results(screened, rest))}
+        found.update({_key(point): results for point, results in zip(fresh, self._results(fresh, list(every)))})
+        for point in points:
+            evaluation = Evaluation(dict(point), tuple(found[_key(point)][i] for i in every))
+            self.evaluations[_key(point)] = evaluation
+            if self.best is None or evaluation.energy < self.best.energy:
+                self.best = evaluation
+
+
+def _key(point: dict) -> tuple:
+    return tuple(point.items())
 
 
 def _rounded(value: float, digits: int, bound: Bound) -> float:
@@ -711,7 +796,7 @@ class TuningResult:
 
 def tune(cases, bounds, steps=(None,), fixed: dict | None = None, seed: int = 0, trials: int = DEFAULT_TRIALS,
          stop: float | None = None, window: float = DEFAULT_WINDOW, workers: int = 1, scheduler=None,
-         progress_stream=None) -> TuningResult:
+         progress_stream=None, screen: bool = True) -> TuningResult:
     """Minimize the worst max |e| over every case at every step, under the constraints (module docstring).
 
     Parameters
@@ -733,6 +818,9 @@ def tune(cases, bounds, steps=(None,), fixed: dict | None = None, seed: int = 0,
         Local worker processes, or a dask.distributed scheduler's address (:class:`Runner`).
     progress_stream
         Where the progress bar goes when it is a terminal (default stderr).
+    screen : bool
+        Run a trial on the binding cases first and skip the others when it is already rejected
+        (:class:`_Search`); the same result either way, in fewer runs.
 
     Returns
     -------
@@ -748,10 +836,13 @@ def tune(cases, bounds, steps=(None,), fixed: dict | None = None, seed: int = 0,
     runs = plan_runs(cases, steps, stop, window, fixed)
     popsize, generations = _population(trials, len(bounds))
     total = (generations + 1) * max(5, popsize * len(bounds)) * len(runs) + len(runs)
-    with progress_bar(total, "tune", unit="run", stream=progress_stream) as bar, Runner(workers, scheduler, bar) as runner:
-        search = _Search(runs, bounds, dict(fixed or {}), window, runner)
+    bar = progress_bar(total, "tune", unit="run", stream=progress_stream)
+    with bar, Runner(workers, scheduler, bar) as runner:
+        search = _Search(runs, bounds, dict(fixed or {}), window, runner, screen)
         solution = differential_evolution(search.energies, [bound.search_range for bound in bounds], rng=seed,
-                                          popsize=popsize, maxiter=generations, polish=False, vectorized=True,
+                                          callback=search.observe,
+                                          popsize=popsize, maxiter=generations, strategy=STRATEGY,
+                                          mutation=MUTATION, recombination=RECOMBINATION, polish=False, vectorized=True,
                                           updating="deferred", init="latinhypercube")
         evaluation = _reported(search, search.point(solution.x))
     return TuningResult(evaluation, dict(fixed or {}), tuple(cases), tuple(dict.fromkeys(run.step for run in runs)),
