@@ -12,12 +12,15 @@ step can resolve, and its model-inverse feedforward carries the tracking.
 
 .. math::
 
-    T_{osc} = \pi/\omega_0,\qquad M = \max(1, \mathrm{round}(T_{osc}/h)),
+    T_{osc} = \pi/\omega_0,\qquad M = \max(1, \lfloor 0.9\,T_{osc}/h \rfloor),
 
 :math:`\omega_0^2 = \frac{k_s}{m}(1 + g_1(0))` the nominal oil column's stiffness
-(:func:`ehsfmu.models.observers.oil_column_stiffness`): at :math:`T \approx T_{osc}` the oil
+(:func:`ehsfmu.models.observers.oil_column_stiffness`; :math:`T_{osc}` = 1.12 ms, T = 1 ms for every
+h <= 1 ms of the form 1/n ms): at :math:`T \approx T_{osc}` the oil
 column sits at the feedback's Nyquist frequency, where the two-tap average
-:math:`\bar v_j = (v_j + v_{j-1})/2` (a zero at :math:`z = -1`) leaves it alone; it is used while
+:math:`\bar v_j = (v_j + v_{j-1})/2` (a zero at :math:`z = -1`) leaves it alone, applied over the M
+samples of the period as the ramp from :math:`v_{j-1}` to :math:`v_j` of that mean
+(:func:`held_feedback`); it is used while
 :math:`h < 1.5\,T_{osc}`. A longer step aliases the mode far below Nyquist and takes no average.
 
 **Slow model.** Over T the force responds to the system input u as an integrator (eq. (4) with
@@ -75,7 +78,7 @@ deviation decays on its own, so after the start f is the reference sample itself
 copy that lags (a reference model driven by the held reference lags it by its Taylor error,
 3.7e-3 N on Fig. 6 at 1 ms), and the start needs no step in the error.
 
-**Voltage.** :math:`u = u_{ff} + \bar v`; :math:`V_{in} = u/\gamma` while :math:`\dot f < 0`, u
+**Voltage.** :math:`u = u_{ff} + \bar v` (the averaged feedback of the sample); :math:`V_{in} = u/\gamma` while :math:`\dot f < 0`, u
 otherwise, clipped to :math:`\pm V_{max}` with ``saturate_output``. Anti-windup: the sums
 :math:`\sigma` stop while the held voltage sits at the limit and the error pushes further.
 
@@ -100,7 +103,7 @@ from .parameters import ControllerParameters
 from .plant import coupling_gains
 
 __all__ = ["VALIDATED_STEPS", "start_transient_rhs", "feedback_schedule", "implicit_gains", "implicit_reaching", "slow_gain",
-           "feedforward", "backward_derivatives", "SampledHOSMC", "controller_model", "step_warning"]
+           "feedforward", "held_feedback", "backward_derivatives", "SampledHOSMC", "controller_model", "step_warning"]
 
 #: Communication steps [s] over which each form was shown to hold (no failure, no chatter) on the
 #: nominal cases and the ±20 % draws (docs/sampled-data-control.md): by ``design``, and for
@@ -118,7 +121,9 @@ def start_transient_rhs(t: float, deviation, pole: float) -> tuple[float, float,
 def feedback_schedule(step: float, p: ControllerParameters) -> tuple[int, float, bool]:
     """``(M, T, averaging)``: samples per feedback period, the period [s], whether the two-tap average runs."""
     oscillation = math.pi / math.sqrt(oil_column_stiffness(p.nominal))
-    samples = max(1, round(oscillation / step))
+    # the longest period within 0.9 T_osc: the draws' oil columns (390-650 Hz over ±20 %) stay clear of the
+    # average's zero where they would meet the period's Nyquist frequency (at T = 1.2 ms one of 100 draws rings)
+    samples = max(1, math.floor(0.9 * oscillation / step))
     return samples, samples * step, step < 1.5 * oscillation
 
 
@@ -176,6 +181,17 @@ def backward_derivatives(samples, step: float) -> tuple[float, float, float, flo
     d2 = r0 - 2.0 * r1 + r2
     d3 = r0 - 3.0 * r1 + 3.0 * r2 - r3
     return (r0, (d1 + 0.5 * d2 + d3 / 3.0) / step, (d2 + d3) / (step * step), d3 / (step * step * step))
+
+
+def held_feedback(latest: float, previous: float, within: int, samples: int) -> float:
+    """The averaged feedback over sample ``within`` (0 .. M-1) of a feedback period of ``samples`` samples.
+
+    The ramp from :math:`v_{j-1}` to :math:`v_j` across the period, at the middle of the sample: over the
+    period it averages to the two-tap average :math:`(v_j + v_{j-1})/2` (its value when M = 1), and its
+    steps are :math:`(v_j - v_{j-1})/M`, not the period's whole correction at once (held, that correction
+    against the feedforward's ramp draws a sawtooth: TV(Vin) 1.6x the need on some draws at 0.1 ms).
+    """
+    return previous + (latest - previous) * ((within + 0.5) / samples)
 
 
 def step_warning(step: float, p: ControllerParameters) -> str | None:
@@ -281,14 +297,17 @@ class SampledHOSMC:
                  ref[3] + start_transient_rhs(0.0, deviation, pole)[2])
         error = model[0] - measured_force
         feedback, previous, sums, s = self.feedback, self.previous_feedback, self.sums, self.s
+        applied = feedback
         if self.step > 0.0:
             samples, _, averaging = feedback_schedule(self.step, p)
-            if self.samples % samples == 0:
-                new, sums, s = self._feedback(error, model[0])
-                feedback, previous = (0.5 * (new + previous), new) if averaging else (new, new)
+            within = self.samples % samples
+            if within == 0:
+                previous = feedback
+                feedback, sums, s = self._feedback(error, model[0])
+            applied = held_feedback(feedback, previous, within, samples) if averaging else feedback
         half = 0.5 * self.step
         at_mid = predict_reference(model, half)
-        u = feedforward(at_mid, p) + feedback
+        u = feedforward(at_mid, p) + applied
         wanted = u / nominal.gamma if at_mid[1] < 0.0 else u
         v_in = wanted
         if p.saturate_output:

@@ -3,7 +3,7 @@
  *
  * Feedback period: every M-th sample, T = M h, with the oil column's half period
  *
- *     T_osc = pi / omega_0,   omega_0^2 = (ks/m)(1 + g1(0)),   M = max(1, round(T_osc / h)),
+ *     T_osc = pi / omega_0,   omega_0^2 = (ks/m)(1 + g1(0)),   M = max(1, floor(0.9 T_osc / h)),
  *
  * and the two-tap average vbar_j = (v_j + v_{j-1})/2 (a zero at z = -1, where the oil column sits when
  * T = T_osc) while h < 1.5 T_osc.
@@ -94,19 +94,22 @@ ModelStatus feedback_schedule(double step, const ControllerParameters *p, double
     /* math.sqrt refuses a negative argument (ValueError, MODEL_ERROR) where C gives a NaN */
     if (stiffness < 0.0) return model_fail(MODEL_ERROR, message, size, "math domain error");
     if ((status = divide(PYTHON_PI, sqrt(stiffness), &oscillation, message, size)) != MODEL_OK) return status;
-    if ((status = divide(oscillation, step, &ratio, message, size)) != MODEL_OK) return status;
-    /* round() of a float gives a Python int: a NaN is a ValueError, an infinity an OverflowError */
+    if ((status = divide(0.9 * oscillation, step, &ratio, message, size)) != MODEL_OK) return status;
+    /* math.floor() of a float gives a Python int: a NaN is a ValueError, an infinity an OverflowError */
     if (isnan(ratio)) return model_fail(MODEL_ERROR, message, size, "cannot convert float NaN to integer");
     if (isinf(ratio))
         return model_fail(MODEL_DISCARD, message, size, "OverflowError: cannot convert float infinity to integer");
-    /* Python's round() rounds half to even; nearbyint does so under the default rounding mode
-     * (FE_TONEAREST), which nothing here changes, where C's round() would round half away from zero.
-     * The integer it gives is exactly representable, so float(M) in M * step is this double. */
-    const double rounded = nearbyint(ratio);
-    *samples = rounded < 1.0 ? 1.0 : rounded; /* max(1, round(...)) */
+    /* the integer floor() gives is exactly representable, so float(M) in M * step is this double */
+    const double whole = floor(ratio);
+    *samples = whole < 1.0 ? 1.0 : whole; /* max(1, math.floor(...)) */
     *period = *samples * step;
     *averaging = step < 1.5 * oscillation;
     return MODEL_OK;
+}
+
+double held_feedback(double latest, double previous, double within, double samples)
+{
+    return previous + (latest - previous) * ((within + 0.5) / samples);
 }
 
 void implicit_gains(double period, const ControllerParameters *p, double gains[4])
@@ -319,30 +322,27 @@ ModelStatus sampled_hosmc_sample(SampledHOSMC *c, const ControllerParameters *p,
     model[3] = ref[3] + transient[2];
     const double error = model[0] - measured_force;
     double feedback = c->feedback, previous = c->previous_feedback, s = c->s;
+    double applied = feedback;
     double sums[2] = {c->sums[0], c->sums[1]};
     if (c->step > 0.0) {
         double samples, period;
         int averaging;
         if ((status = feedback_schedule(c->step, p, &samples, &period, &averaging, message, size)) != MODEL_OK)
             return status;
-        /* Python's self.samples % samples == 0 on non-negative ints: fmod is exact, and the count is exact
+        /* Python's self.samples % samples on non-negative ints: fmod is exact, and the count is exact
          * as a double below 2^53 samples */
-        if (fmod((double)c->samples, samples) == 0.0) {
-            double fresh;
-            status = sampled_hosmc_feedback(c, p, error, model[0], &fresh, sums, &s, message, size);
+        const double within = fmod((double)c->samples, samples);
+        if (within == 0.0) {
+            previous = feedback;
+            status = sampled_hosmc_feedback(c, p, error, model[0], &feedback, sums, &s, message, size);
             if (status != MODEL_OK) return status;
-            if (averaging) {
-                feedback = 0.5 * (fresh + previous);
-                previous = fresh;
-            } else {
-                feedback = previous = fresh;
-            }
         }
+        applied = averaging ? held_feedback(feedback, previous, within, samples) : feedback;
     }
     const double half = 0.5 * c->step;
     predict_reference(model, half, at_mid);
     if ((status = feedforward(at_mid, p, &uff, message, size)) != MODEL_OK) return status;
-    const double u = uff + feedback;
+    const double u = uff + applied;
     const double wanted = at_mid[1] < 0.0 ? u / actuator_gamma(nominal) : u;
     double v = wanted;
     if (p->saturate_output) v = wanted > p->Vmax ? p->Vmax : (wanted < -p->Vmax ? -p->Vmax : wanted);

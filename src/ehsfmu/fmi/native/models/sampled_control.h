@@ -14,9 +14,13 @@ void start_transient_rhs(const double deviation[3], double pole, double derivati
 
 /* (M, T, averaging) of the feedback for the communication step `step`: samples per feedback period in
  * *samples (an integer, as a double: it may exceed every C integer type), the period [s] in *period, whether
- * the two-tap average runs in *averaging. Fails as Python's math and round() do (see the C file). */
+ * the two-tap average runs in *averaging. Fails as Python's math and math.floor() do (see the C file). */
 ModelStatus feedback_schedule(double step, const ControllerParameters *p, double *samples, double *period,
                               int *averaging, char *message, size_t size);
+
+/* The averaged feedback over sample `within` (0 .. M-1) of a feedback period of `samples` samples: the
+ * ramp from v_{j-1} to v_j at the middle of the sample (held_feedback of the Python module). */
+double held_feedback(double latest, double previous, double within, double samples);
 
 /* (beta1, beta2, Gamma, lambda) of the surface and the reaching law for the feedback period `period`
  * into gains[4]. */
