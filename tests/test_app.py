@@ -1,8 +1,9 @@
-"""The tuning page's server side without a browser: decimation, controls and ranges, runs, band, export."""
+"""The tuning page's server side without a browser: decimation, controls and ranges, runs, band, export, Tune."""
 from __future__ import annotations
 
 import io
 import math
+import re
 import zipfile
 
 import numpy as np
@@ -12,7 +13,8 @@ pytest.importorskip("dash", reason="the tuning page needs the [app] extra (dash)
 
 from ehsfmu.app.band import ErrorEnvelope, draw_parameters, run_band  # noqa: E402
 from ehsfmu.app.export import check_scenario_name, ssv_text, tuned_package  # noqa: E402
-from ehsfmu.app.session import TRACE_BUCKETS, Control, controls_of, decimate_min_max, open_system  # noqa: E402
+from ehsfmu.app.session import (TRACE_BUCKETS, Control, controls_of, decimate_abs_max, decimate_min_max,  # noqa: E402
+                                open_system)
 
 
 # ---- tier 1: pure parts ------------------------------------------------------------------------------
@@ -237,3 +239,195 @@ def test_the_continuous_overlay_is_the_continuous_truth_of_the_pages_values(nati
     np.testing.assert_allclose(e, truth.error[samples], rtol=0, atol=1e-6 * np.abs(truth.error).max())
     other = continuous_traces(str(native_ssp), None, {"controller.eps": 0.005}, 3.0)["e"][1]
     assert np.abs(other - e).max() > 1e-3 * np.abs(e).max()  # the page's values reach the solve
+
+
+# ---- the page's figure and controls ------------------------------------------------------------------
+
+def test_abs_decimation_keeps_each_bucket_greatest_magnitude():
+    time = np.arange(10_001) * 1e-3
+    values = np.sin(3 * time)
+    values[4321] = -7.0
+    t, v = decimate_abs_max(time, values, buckets=100)
+    assert len(t) == 100 and np.all(np.diff(t) > 0) and np.all(v >= 0)
+    assert v.max() == 7.0 and t[np.argmax(v)] == time[4321]
+    assert np.array_equal(decimate_abs_max(time[:50], values[:50], buckets=100)[1], np.abs(values[:50]))
+
+
+def test_f_and_e_are_drawn_in_different_colours_and_e_also_on_a_log_axis():
+    from ehsfmu.app.page import figure
+
+    t = np.linspace(0.0, 1.0, 11)
+    traces = {"F_ref": (t, t), "F": (t, t), "e": (t, -t), "abs_e": (t, t + 1e-3), "Vin": (t, t)}
+    shown = figure(traces, [], False, None)
+    colours = {trace["name"]: trace["line"]["color"] for trace in shown["data"]}
+    assert colours["F"] != colours["e"]
+    axis = {trace["name"]: trace["yaxis"] for trace in shown["data"]}
+    assert shown["layout"]["yaxis" + axis["|e|"][1:]]["type"] == "log"
+    assert shown["layout"]["yaxis" + axis["e"][1:]]["type"] == "linear"
+
+
+def _texts(component) -> list[str]:
+    """Every string in a Dash component tree, in order."""
+    if isinstance(component, str):
+        return [component]
+    if isinstance(component, (list, tuple)):
+        return [text for child in component for text in _texts(child)]
+    children = getattr(component, "children", None)
+    return _texts(children) if children is not None else []
+
+
+def test_the_controllers_model_is_labelled_as_the_controllers(native_ssp, loaded):
+    from ehsfmu.app.page import controls_layout
+
+    controls = controls_of(native_ssp, loaded.system.tunables)
+    groups = {c.key: c.group for c in controls}
+    assert {k for k, g in groups.items() if g == "nominal"} == {
+        f"controller.{name}" for name in ("beta_e", "K", "A1", "A2", "V01", "V02", "m", "c", "ks")}
+    assert groups["controller.eps"] == "" and groups["plant.ks"] != "nominal"
+    controller, plant = (details for details in controls_layout(controls)
+                         if _texts(details)[0].startswith(("controller", "plant")))
+    texts = _texts(controller)
+    heading = next(i for i, text in enumerate(texts) if text.startswith("the controller's model of the actuator"))
+    assert texts.index("model: ks [N/m]") > heading > texts.index("eps [s]")
+    assert "ks [N/m]" in _texts(plant) and not any(text.startswith("model:") for text in _texts(plant))
+
+
+# ---- Tune: the callbacks in-process ------------------------------------------------------------------
+
+GAINS = (("controller.Kp", "0.05:1"), ("controller.Ki", "1:200"))
+
+
+@pytest.fixture(scope="module")
+def pi_ssp(native_ssp):
+    path = native_ssp.with_name("EHSForceControl_PI.ssp")
+    assert path.is_file() and path.with_name("EHSForceControlHF_PI.ssp").is_file()
+    return str(path.resolve())
+
+
+def _tab(sid, package, parameters=None, step=1e-3, stop=3.0):
+    """A tab whose last good run is the package with ``parameters``, as the redraw leaves it."""
+    from ehsfmu.app.page import package_controls, parse_values, session, tab_run
+
+    controls = package_controls(package, None)
+    values = parse_values(controls, dict(parameters or {}))[0]
+    state = session(sid)
+    state.last = tab_run(package, None, controls, values, step, stop)
+    return state
+
+
+def _start(sid, gains=GAINS, draws="1", percent="20", seed="0", trials="20", stop="3"):
+    from ehsfmu.app.tune_action import start_tune
+
+    ids = [{"type": "tune", "key": key} for key, _ in gains]
+    ranges = [{"type": "range", "key": key} for key, _ in gains]
+    return start_tune(1, [["tune"]] * len(gains), ids, [text for _, text in gains], ranges, draws, percent, seed,
+                      trials, stop, sid)
+
+
+def _real_ids(package):
+    from ehsfmu.app.page import package_controls
+
+    return [{"type": "real", "key": c.key} for c in package_controls(package, None) if c.type == "Real"]
+
+
+def _refusal(outcome) -> str:
+    disabled, progress, result = outcome
+    assert disabled is True and progress == ""
+    return " ".join(_texts(result))
+
+
+def test_tune_refuses_bad_fields_with_a_message_and_starts_nothing(pi_ssp):
+    from ehsfmu.app.page import session
+
+    assert "run the loop first" in _refusal(_start("tune-none"))
+    state = _tab("tune-bad", pi_ssp)
+    assert "tick the parameters to tune" in _refusal(_start("tune-bad", gains=()))
+    assert "controller.Kp range 'abc': expected LOW:HIGH" in _refusal(_start("tune-bad", gains=(("controller.Kp",
+                                                                                                   "abc"),)))
+    assert "expected LOW < HIGH" in _refusal(_start("tune-bad", gains=(("controller.Kp", "2:1"),)))
+    assert "allowed >= 0" in _refusal(_start("tune-bad", gains=(("controller.Kp", "-1:1"),)))
+    assert "only the Real parameters" in _refusal(_start("tune-bad", gains=(("controller.saturate_output",
+                                                                            "0:1"),)))
+    assert "draws N = 'x': allowed a whole number 0 … 1000" in _refusal(_start("tune-bad", draws="x"))
+    assert "P [%] = '100'" in _refusal(_start("tune-bad", percent="100"))
+    assert "trials = '1'" in _refusal(_start("tune-bad", trials="1"))
+    assert "stop = '2'" in _refusal(_start("tune-bad", stop="2"))
+    assert "not a whole number of steps of 0.001 s" in _refusal(_start("tune-bad", stop="3.0005"))
+    assert state.tuning is None and session("tune-bad").tuning is None
+
+
+def test_the_best_so_far_in_words():
+    from ehsfmu.app.tune_action import best_text
+    from ehsfmu.studies.tuning import INFEASIBLE
+
+    assert best_text(None) == "none yet"
+    assert best_text((1.23456, {"controller.Kp": 0.51234, "controller.Ki": 84.25})) == \
+        "worst max |e| 1.235 N at controller.Kp = 0.5123, controller.Ki = 84.25"
+    assert best_text((INFEASIBLE + 3.0, {"controller.Kp": 1.0})) == "no point meets the constraints yet"
+
+
+def test_tune_runs_in_the_background_and_gives_what_tune_gives(pi_ssp):
+    import time
+
+    from ehsfmu.app.page import run_once
+    from ehsfmu.app.tune_action import poll_tune
+    from ehsfmu.studies.tuning import Bound, default_cases, tune
+
+    fixed = {"controller.Vmax": 9.0}  # a value changed on the page: held fixed, as --set
+    state = _tab("tune-run", pi_ssp, fixed)
+    started = time.monotonic()
+    disabled, progress, _ = _start("tune-run", seed="3", trials="40")
+    assert disabled is False and time.monotonic() - started < 2.0 and state.tuning.running  # not waiting for it
+    assert run_once(pi_ssp, None, {}, 1e-3, 3.0)["failure"] is None  # a redraw meanwhile takes no lock of it
+    seen, real_ids = [], _real_ids(pi_ssp)
+    while True:
+        progress, result, disabled, values = poll_tune(1, "tune-run", pi_ssp, real_ids)
+        seen.append((state.tuning.runs, progress))
+        if disabled:
+            break
+        assert time.monotonic() - started < 300, progress
+        time.sleep(0.1)
+    job = state.tuning
+    assert job.error is None, job.error
+    runs = [n for n, _ in seen]
+    assert runs == sorted(runs) and len(set(runs)) >= 3 and runs[-1] == job.runs <= job.total
+    assert any(re.match(rf"\d+ of {job.trials} trials done \(\d+ runs, at most {job.total}\), \d+\.\d s; best so far: ",
+                        text) for _, text in seen)
+    assert job.trials_done() == job.outcome["trials"] == job.trials <= 40
+    assert progress.startswith(f"done: {job.trials} trials over 6 cases (fig3, fig6, uncertain, HF fig3, HF fig6, "
+                               "draw 0)")
+    expected = tune(default_cases(pi_ssp, draws=1, seed=3), [Bound("controller.Kp", 0.05, 1.0),
+                                                              Bound("controller.Ki", 1.0, 200.0)],
+                    steps=(1e-3,), fixed=fixed, seed=3, trials=40, stop=3.0, workers=1)
+    assert job.outcome["line"] == expected.line() and "--set controller.Vmax=9.0 --set" in expected.line()
+    assert _texts(result)[0] == expected.line()
+    set_to = {i["key"]: v for i, v in zip(real_ids, values) if isinstance(v, str)}
+    assert set_to == {key: repr(value) for key, value in expected.best.items()}
+    for key, value in job.best[1].items():  # the best so far ends at the point reported, before its rounding
+        assert value == pytest.approx(expected.best[key], rel=1e-5)
+    again = poll_tune(2, "tune-run", pi_ssp, real_ids)
+    assert not any(isinstance(v, str) for v in again[3])  # the fields take the result once
+
+
+def test_cancel_stops_the_tuning_and_its_workers_within_seconds(pi_ssp):
+    import time
+
+    from ehsfmu.app.tuner import _group_alive
+    from ehsfmu.app.tune_action import cancel_tune, poll_tune
+
+    state = _tab("tune-cancel", pi_ssp)
+    assert _start("tune-cancel", trials="5000", draws="8")[0] is False
+    job = state.tuning
+    deadline = time.monotonic() + 120
+    while job.runs < 5:
+        assert job.running and time.monotonic() < deadline, job.error
+        time.sleep(0.1)
+    assert _start("tune-cancel")[1] == "a tuning is running: Cancel it first"
+    asked = time.monotonic()
+    text = cancel_tune(1, "tune-cancel")
+    assert time.monotonic() - asked < 3.0
+    assert job.process.poll() is not None and not _group_alive(job.process.pid) and not job.running
+    assert re.match(rf"cancelled after \d+ of {job.trials} trials \({job.runs} runs\), \d+\.\d s$", text)
+    assert 4000 < job.trials <= 5000
+    progress, result, disabled, values = poll_tune(1, "tune-cancel", pi_ssp, _real_ids(pi_ssp))
+    assert disabled and progress == text and not any(isinstance(v, str) for v in values)

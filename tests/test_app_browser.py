@@ -6,6 +6,7 @@ run in order on the same page. Short stop times where the assertion allows.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -109,6 +110,33 @@ def type_into(field, value):
     field.send_keys(value, Keys.ENTER)
 
 
+def choose(driver, key, value):
+    """Pick ``value`` in the dropdown of parameter ``key``."""
+    driver.execute_script("document.querySelectorAll('details').forEach(d => d.open = true)")
+    element(driver, "other", key).click()
+    option = wait_for(lambda: next(o for o in driver.find_elements(By.CSS_SELECTOR, "label.dash-dropdown-option")
+                                   if o.find_element(By.TAG_NAME, "input").get_attribute("value") == value),
+                      what=f"the option {value} of {key}")
+    option.click()
+
+
+def slider_position(driver, key) -> float:
+    return float(element(driver, "slider", key).find_element(By.CSS_SELECTOR, "[role=slider]")
+                 .get_attribute("aria-valuenow"))
+
+
+def screenshot(driver, root, tmp_path):
+    """The page as the docs show it; the docs' copy is refreshed only on request (a test run leaves the
+    checkout as it was)."""
+    driver.set_window_size(1500, 1850)  # tall enough for Tune and the band under the plot
+    driver.execute_script("window.scrollTo(0, 0)")
+    time.sleep(1.0)
+    refresh = os.environ.get("EHSFMU_REFRESH_SCREENSHOT") == "1"
+    shot = root / "docs" / "tuning-page.png" if refresh else tmp_path / "page.png"
+    assert driver.save_screenshot(str(shot)) and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    driver.set_window_size(1500, 1100)
+
+
 def set_parameter(driver, key, value, kind="real"):
     driver.execute_script("document.querySelectorAll('details').forEach(d => d.open = true)")
     type_into(element(driver, kind, key), value)
@@ -178,7 +206,7 @@ def test_an_out_of_range_value_is_refused_and_the_plot_stays(browser):
     wait_for(lambda: not element(browser, "refusal", "controller.eps").text, what="the refusal to go")
 
 
-def test_pins_and_the_band(browser, root, tmp_path):
+def test_pins_and_the_band(browser):
     browser.find_element(By.ID, "pin").click()
     wait_for(lambda: "1 pinned" in text_of(browser, "pin-count"), what="the pin")
     metrics_before = text_of(browser, "metrics")
@@ -192,14 +220,6 @@ def test_pins_and_the_band(browser, root, tmp_path):
     share = wait_for(lambda: text_of(browser, "band-share"), timeout=120, what="the band")
     assert re.search(r"\d+ of 10 draws within ±2 N .*share \d+ %", share)
     assert browser.execute_script("return document.querySelector('#band-graph .js-plotly-plot').data.length") >= 2
-    browser.set_window_size(1500, 1500)  # tall enough for the band under the plot
-    browser.execute_script("window.scrollTo(0, 0)")
-    time.sleep(0.5)
-    # the docs' screenshot is refreshed only on request: a test run leaves the checkout as it was
-    refresh = os.environ.get("EHSFMU_REFRESH_SCREENSHOT") == "1"
-    shot = root / "docs" / "tuning-page.png" if refresh else tmp_path / "page.png"
-    assert browser.save_screenshot(str(shot)) and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    browser.set_window_size(1500, 1100)
     browser.find_element(By.ID, "clear-pins").click()
     wait_for(lambda: not any(n.startswith("pin") for n in trace_names(browser)), what="the pins to go")
 
@@ -247,3 +267,79 @@ def test_two_tabs_do_not_see_each_other(browser, server):
     assert "controller.a" not in text_of(browser, "status")
     browser.close()
     browser.switch_to.window(first)
+
+
+#: The fields whose values must be readable, and a longer value each is likely to hold.
+FIELDS = {"step": "0.00025", "stop": "10.5", "band-draws": "1000", "band-percent": "12.5", "band-seed": "123456",
+          "tune-draws": "100", "tune-percent": "12.5", "tune-seed": "123456", "tune-trials": "1000",
+          "tune-stop": "10.5", "export-name": "tuned_1"}
+MEASURE = """
+const field = document.getElementById(arguments[0]);
+const style = getComputedStyle(field);
+const context = document.createElement('canvas').getContext('2d');
+context.font = style.font || `${style.fontStyle} ${style.fontWeight} ${style.fontSize} ${style.fontFamily}`;
+const inner = field.clientWidth - parseFloat(style.paddingLeft) - parseFloat(style.paddingRight);
+return [inner, context.measureText(field.value).width, context.measureText(arguments[1]).width];
+"""
+
+
+def test_the_fields_are_wide_enough_to_read_their_values(browser):
+    for id_, longer in FIELDS.items():
+        inner, value, sample = browser.execute_script(MEASURE, id_, longer)
+        assert inner >= max(value, sample) > 0, f"{id_}: {inner:.0f} px for text of {max(value, sample):.0f} px"
+    browser.execute_script("document.querySelectorAll('details').forEach(d => d.open = true)")
+    element(browser, "tune", "controller.eps").find_element(By.TAG_NAME, "input").click()
+    inner, value, _ = browser.execute_script(MEASURE, element(browser, "range", "controller.eps").get_attribute("id"),
+                                             "")
+    assert inner >= value > 0 and element(browser, "range", "controller.eps").get_attribute("value") == "0.001:0.1"
+    element(browser, "tune", "controller.eps").find_element(By.TAG_NAME, "input").click()  # untick it again
+    wait_for(lambda: not element(browser, "range", "controller.eps").is_displayed(), what="the range to hide")
+
+
+def test_f_and_e_have_different_colours_and_the_error_a_log_panel(browser):
+    colours, log = browser.execute_script(
+        "const g = document.querySelector('#graph .js-plotly-plot');"
+        "const colour = n => g._fullData.find(t => t.name === n).line.color;"
+        "const axis = g._fullData.find(t => t.name === '|e|').yaxis;"
+        "return [[colour('F'), colour('e')], g._fullLayout['yaxis' + axis.slice(1)].type];")
+    assert colours[0] != colours[1] and all(colours)
+    assert log == "log"
+
+
+def test_the_controllers_model_is_labelled_as_the_controllers(browser):
+    def label(key):
+        return browser.execute_script("return arguments[0].closest('.control').querySelector('.name').textContent",
+                                      element(browser, "real", key))
+
+    assert label("controller.ks") == "model: ks [N/m]" and label("plant.ks") == "ks [N/m]"
+    assert label("controller.eps") == "eps [s]"
+    assert "the controller's model of the actuator" in browser.find_element(By.ID, "controls").text
+
+
+def test_tune_runs_to_completion_and_sets_the_sliders(browser, root, tmp_path):
+    status_before = text_of(browser, "status")
+    choose(browser, "controller.saturate_output", "true")  # the paper's law within the valve's ±10 V
+    wait_for(lambda: "controller.saturate_output = true" in text_of(browser, "status") != status_before,
+             what="the run with the output saturated")
+    browser.find_element(By.ID, "pin").click()
+    wait_for(lambda: "1 pinned" in text_of(browser, "pin-count"), what="the pin")
+    tick = element(browser, "tune", "controller.a").find_element(By.TAG_NAME, "input")
+    tick.click()
+    assert element(browser, "range", "controller.a").get_attribute("value") == "1:100"  # the slider's span
+    for id_, value in (("tune-draws", "0"), ("tune-trials", "5"), ("tune-stop", "2.5")):
+        type_into(browser.find_element(By.ID, id_), value)
+    before = slider_position(browser, "controller.a")
+    browser.find_element(By.ID, "tune-run").click()
+    line = wait_for(lambda: text_of(browser, "tune-line"), timeout=300, what="the tuning's result")
+    assert re.fullmatch(r"best: --set controller\.eps=0\.005 .*--set controller\.saturate_output=true "
+                        r"--set controller\.a=(\S+) \(worst max \|e\| \S+ N over 5 cases at h = 0\.0001 s\)", line)
+    tuned = re.search(r"--set controller\.a=(\S+) ", line).group(1)
+    assert text_of(browser, "tune-progress").startswith("done: 5 trials over 5 cases (fig3, fig6, uncertain, HF fig3")
+    wait_for(lambda: element(browser, "real", "controller.a").get_attribute("value") == tuned, what="the field")
+    wait_for(lambda: abs(slider_position(browser, "controller.a") - math.log10(float(tuned))) < 0.02,
+             what="the slider to move to the result")
+    assert slider_position(browser, "controller.a") != before
+    wait_for(lambda: f"controller.a = {tuned}" in text_of(browser, "status"), what="the redraw with the result")
+    screenshot(browser, root, tmp_path)
+    tick.click()
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []

@@ -26,7 +26,7 @@ import numpy as np
 
 from .band import BandResult, run_band
 from .export import run_bytes, ssv_text, tuned_package
-from .session import Control, controls_of, decimate_min_max, open_system
+from .session import Control, controls_of, decimate_abs_max, decimate_min_max, open_system
 
 __all__ = ["create_app", "Session"]
 
@@ -49,6 +49,7 @@ class Session:
     band_running: bool = False
     band_nominal: dict | None = None  # the traces of the run the band perturbed
     continuous: dict = field(default_factory=dict)
+    tuning: object = None             # the last Tune (an ehsfmu.app.tuner.TuningJob)
 
 
 _sessions: "OrderedDict[str, Session]" = OrderedDict()
@@ -61,7 +62,9 @@ def session(sid: str) -> Session:
         if state is None:
             state = _sessions[sid] = Session()
             while len(_sessions) > MAX_SESSIONS:
-                _sessions.popitem(last=False)
+                dropped = _sessions.popitem(last=False)[1]
+                if dropped.tuning is not None:  # a tab long gone: its tuning ends with it
+                    dropped.tuning.cancel(wait=False)
         _sessions.move_to_end(sid)
         return state
 
@@ -184,6 +187,26 @@ def run_once(package: str, scenario: str | None, parameters: dict, step: float, 
     return {"result": result, "metrics": summary, "failure": failure, "run_seconds": elapsed}
 
 
+def run_key(package: str, scenario: str | None, parameters: dict, step: float, stop: float) -> tuple:
+    """What makes two runs the same run."""
+    return package, scenario, tuple(sorted(parameters.items())), step, stop
+
+
+def tab_run(package: str, scenario: str | None, controls: list[Control], values: dict, step: float,
+            stop: float) -> dict:
+    """A tab's run of its parsed ``values``: :func:`run_once` with the decimated traces and what export, pins,
+    band and Tune take from it (the values changed against the scenario as ``parameters``)."""
+    parameters = overrides(controls, values)
+    outcome = run_once(package, scenario, parameters, step, stop)
+    decimated = time.perf_counter()
+    outcome["traces"] = traces_of(outcome["result"]) if len(outcome["result"]) else {}
+    outcome["decimation_seconds"] = time.perf_counter() - decimated
+    outcome.update(key=run_key(package, scenario, parameters, step, stop), values=values,
+                   parameters=parameters, package=package, scenario=scenario, step=step, stop=stop,
+                   controls=controls)
+    return outcome
+
+
 def _shipped(pair):
     """A decimated trace in single precision: half the bytes to the browser, 7 digits are plenty for a plot."""
     return tuple(np.asarray(a, dtype=np.float32) for a in pair)
@@ -195,9 +218,11 @@ def traces_of(result: np.ndarray) -> dict:
     time_ = result["time"]
     traces = {}
     if "reference.F_ref" in names and "plant.F" in names:
+        error = result["reference.F_ref"] - result["plant.F"]
         traces["F_ref"] = decimate_min_max(time_, result["reference.F_ref"])
         traces["F"] = decimate_min_max(time_, result["plant.F"])
-        traces["e"] = decimate_min_max(time_, result["reference.F_ref"] - result["plant.F"])
+        traces["e"] = decimate_min_max(time_, error)
+        traces["abs_e"] = decimate_abs_max(time_, error)
     if "controller.Vin" in names:
         traces["Vin"] = decimate_min_max(time_, result["controller.Vin"])
     if "controller.xhat1" in names:
@@ -226,7 +251,8 @@ def continuous_traces(package: str, scenario: str | None, parameters: dict, stop
     plant, controller, reference, disturbance = scenario_parameters(package, scenario, parameters)
     solution = solve_closed_loop(plant, controller, reference, disturbance, stop_time=stop, output_step=1e-3)
     return {"F": decimate_min_max(solution.time, solution.x[:, 0]),
-            "e": decimate_min_max(solution.time, solution.error)}
+            "e": decimate_min_max(solution.time, solution.error),
+            "abs_e": decimate_abs_max(solution.time, solution.error)}
 
 
 def has_paper_plant(package: str) -> bool:
@@ -239,8 +265,14 @@ def has_paper_plant(package: str) -> bool:
     return sources.get("plant") == "EHSPlant" and {"controller", "reference", "disturbance"} <= set(sources)
 
 
-#: The three panels: y axis name, vertical domain, title.
-PANELS = (("y", (0.70, 1.0), "force [N]"), ("y2", (0.36, 0.66), "e = F_ref − F [N]"), ("y3", (0.0, 0.32), "Vin [V]"))
+#: The four panels: y axis name, vertical domain, title, axis type. |e| is each bucket's greatest on a log
+#: axis, readable from the start-up transient down to the steady error.
+PANELS = (("y", (0.78, 1.0), "force [N]", "linear"), ("y2", (0.53, 0.74), "e = F_ref − F [N]", "linear"),
+          ("y3", (0.27, 0.49), "|e| [N], log", "log"), ("y4", (0.0, 0.23), "Vin [V]", "linear"))
+#: The signal of each panel, and its colour (F and e apart: they are told by colour as well as by panel).
+SIGNALS = (("y", "F", "#d62728"), ("y2", "e", "#6a3d9a"), ("y3", "abs_e", "#6a3d9a"), ("y4", "Vin", "#ff7f0e"))
+#: The names of the signals in the legend.
+LEGEND = {"abs_e": "|e|"}
 
 
 def _line(x, y, name, axis="y", **style) -> dict:
@@ -259,37 +291,47 @@ def _typed_array(values) -> dict:
     return {"dtype": "f4", "bdata": base64.b64encode(data.tobytes()).decode("ascii")}
 
 
-def figure(traces: dict, pins: list, show_estimate: bool, continuous: dict | None, failure_time=None) -> dict:
-    """The three panels: force (F, F_ref, F̂), error e, voltage Vin; pins faded; continuous dashed."""
+def _pin_lines(pins: list) -> list:
     data = []
     for index, pin in enumerate(pins):
         colour = PIN_COLOURS[index % len(PIN_COLOURS)]
-        for axis, name in (("y", "F"), ("y2", "e"), ("y3", "Vin")):
+        for axis, name, _ in SIGNALS:
             if name in pin["traces"]:
                 data.append(_line(*pin["traces"][name], f"pin {index + 1}: {pin['label']}", axis, opacity=0.35,
                                   line={"color": colour, "width": 1}, legendgroup=f"pin{index}",
                                   showlegend=axis == "y"))
-    if "F_ref" in traces:
-        data.append(_line(*traces["F_ref"], "F_ref", line={"color": "black", "dash": "dash", "width": 1}))
-    for axis, name, colour in (("y", "F", "#d62728"), ("y2", "e", "#d62728"), ("y3", "Vin", "#ff7f0e")):
-        if name in traces:
-            data.append(_line(*traces[name], name, axis, line={"color": colour, "width": 1.5}))
-    if show_estimate and "Fhat" in traces:
-        data.append(_line(*traces["Fhat"], "F̂ (observer)", line={"color": "#1f77b4", "width": 1, "dash": "dot"}))
-    if continuous:
-        for axis, name in (("y", "F"), ("y2", "e")):
-            data.append(_line(*continuous[name], f"{name} continuous", axis,
-                              line={"color": "#7f7f7f", "width": 1, "dash": "dashdot"}))
-    layout = {"height": 640, "margin": {"l": 60, "r": 10, "t": 20, "b": 40}, "uirevision": "keep",
-              "plot_bgcolor": "white", "legend": {"orientation": "h", "y": 1.06, "x": 0},
-              "xaxis": {"anchor": "y3", "title": {"text": "t [s]"}, "gridcolor": "#eee"}}
-    for axis, domain, title in PANELS:
-        layout["yaxis" + axis[1:]] = {"domain": list(domain), "anchor": "x", "title": {"text": title},
-                                       "gridcolor": "#eee", "zerolinecolor": "#ccc"}
+    return data
+
+
+def _layout_of_figure(failure_time) -> dict:
+    layout = {"height": 760, "margin": {"l": 60, "r": 10, "t": 20, "b": 40}, "uirevision": "keep",
+              "plot_bgcolor": "white", "legend": {"orientation": "h", "y": 1.05, "x": 0},
+              "xaxis": {"anchor": "y4", "title": {"text": "t [s]"}, "gridcolor": "#eee"}}
+    for axis, domain, title, kind in PANELS:
+        layout["yaxis" + axis[1:]] = {"domain": list(domain), "anchor": "x", "title": {"text": title}, "type": kind,
+                                       "gridcolor": "#eee", "zerolinecolor": "#ccc", "exponentformat": "power"}
     if failure_time is not None:
         layout["shapes"] = [{"type": "line", "xref": "x", "yref": "paper", "x0": failure_time, "x1": failure_time,
                              "y0": 0, "y1": 1, "line": {"color": "red", "dash": "dot"}}]
-    return {"data": data, "layout": layout}
+    return layout
+
+
+def figure(traces: dict, pins: list, show_estimate: bool, continuous: dict | None, failure_time=None) -> dict:
+    """The four panels: force (F, F_ref, F̂), e, |e| on a log axis, Vin; pins faded; continuous dashed."""
+    data = _pin_lines(pins)
+    if "F_ref" in traces:
+        data.append(_line(*traces["F_ref"], "F_ref", line={"color": "black", "dash": "dash", "width": 1}))
+    for axis, name, colour in SIGNALS:
+        if name in traces:
+            data.append(_line(*traces[name], LEGEND.get(name, name), axis, line={"color": colour, "width": 1.5}))
+    if show_estimate and "Fhat" in traces:
+        data.append(_line(*traces["Fhat"], "F̂ (observer)", line={"color": "#1f77b4", "width": 1, "dash": "dot"}))
+    if continuous:
+        for axis, name in (("y", "F"), ("y2", "e"), ("y3", "abs_e")):
+            if name in continuous:
+                data.append(_line(*continuous[name], f"{LEGEND.get(name, name)} continuous", axis,
+                                  line={"color": "#7f7f7f", "width": 1, "dash": "dashdot"}))
+    return {"data": data, "layout": _layout_of_figure(failure_time)}
 
 
 def band_setting(name: str, text, kind, low, high, open_ends: bool = False):
@@ -316,7 +358,7 @@ def band_figure(band: BandResult, nominal: dict | None):
                              fillcolor="rgba(31,119,180,0.3)", line=dict(color="#1f77b4", width=0.5)))
     if nominal is not None and "e" in nominal:
         x, y = nominal["e"]
-        fig.add_trace(go.Scatter(x=x, y=y, mode="lines", name="e, nominal", line=dict(color="#d62728", width=1)))
+        fig.add_trace(go.Scatter(x=x, y=y, mode="lines", name="e, nominal", line=dict(color="#6a3d9a", width=1)))
     for bound in (band.bound, -band.bound):
         fig.add_hline(y=bound, line=dict(color="gray", dash="dot"))
     fig.update_layout(height=320, margin=dict(l=60, r=10, t=20, b=40), template="plotly_white",
@@ -324,33 +366,73 @@ def band_figure(band: BandResult, nominal: dict | None):
     return fig
 
 
-def _control_row(control: Control):
+#: How the page names a nested parameter set of a component: the label's prefix and the group's heading.
+GROUPS = {"nominal": ("model: ", "the controller's model of the actuator (nominal values; the plant's own are "
+                                 "under plant)")}
+
+
+def tune_range(control: Control) -> tuple[float, float]:
+    """The default range of a tuned parameter: its slider's span, as values."""
+    low, high = slider_range(control)
+    return (10.0 ** low, 10.0 ** high) if _is_log(control) else (low, high)
+
+
+def _real_widgets(control: Control) -> list:
     from dash import dcc, html
 
-    label = f"{control.name}" + (f" [{control.unit}]" if control.unit else "")
-    title = f"{control.description} — allowed {control.allowed}; start {_text(control.start)}"
     key = control.key
-    if control.type == "Real":
-        low, high = slider_range(control)
-        widget = [dcc.Input(id={"type": "real", "key": key}, type="text", value=_text(control.value),
-                            debounce=True, className="value", size="10"),
-                  html.Div(dcc.Slider(id={"type": "slider", "key": key}, min=low, max=high, step=(high - low) / 200,
-                                      value=slider_of(control, float(control.value)), marks=None,
-                                      updatemode="mouseup", className="log" if _is_log(control) else "linear"),
-                           className="slider")]
+    low, high = slider_range(control)
+    tuned_low, tuned_high = tune_range(control)
+    return [dcc.Input(id={"type": "real", "key": key}, type="text", value=_text(control.value), debounce=True,
+                      className="value", size="10"),
+            html.Div(dcc.Slider(id={"type": "slider", "key": key}, min=low, max=high, step=(high - low) / 200,
+                                value=slider_of(control, float(control.value)), marks=None, updatemode="mouseup",
+                                className="log" if _is_log(control) else "linear"), className="slider"),
+            html.Div(dcc.Checklist(id={"type": "tune", "key": key}, options=[{"label": "", "value": "tune"}],
+                                   value=[]), className="tune-tick", title=f"tune {key} (Tune, below the plot)"),
+            html.Div([html.Span("tune within LOW:HIGH"),
+                      dcc.Input(id={"type": "range", "key": key}, type="text", debounce=True,
+                                value=f"{tuned_low:.4g}:{tuned_high:.4g}")], className="range")]
+
+
+def _other_widgets(control: Control) -> list:
+    from dash import dcc
+
+    key = control.key
+    if control.type == "Boolean":
+        options = [{"label": "true", "value": "true"}, {"label": "false", "value": "false"}]
+    elif control.choices:
+        options = [{"label": f"{k} ({v})", "value": str(k)} for k, v in control.choices.items()]
     else:
-        if control.type == "Boolean":
-            options = [{"label": "true", "value": "true"}, {"label": "false", "value": "false"}]
-        elif control.choices:
-            options = [{"label": f"{k} ({v})", "value": str(k)} for k, v in control.choices.items()]
-        else:
-            options = None
-        widget = [dcc.Dropdown(id={"type": "other", "key": key}, options=options, value=_text(control.value),
-                               clearable=False, className="choice")] if options else \
-            [dcc.Input(id={"type": "other", "key": key}, type="text", value=_text(control.value),
-                       debounce=True, className="value", size="10")]
-    return html.Div([html.Label(label, title=title, className="name"), *widget,
-                     html.Div(id={"type": "refusal", "key": key}, className="refusal")], className="control")
+        return [dcc.Input(id={"type": "other", "key": key}, type="text", value=_text(control.value),
+                          debounce=True, className="value", size="10")]
+    return [dcc.Dropdown(id={"type": "other", "key": key}, options=options, value=_text(control.value),
+                         clearable=False, className="choice")]
+
+
+def _control_row(control: Control):
+    from dash import html
+
+    prefix = GROUPS[control.group][0] if control.group in GROUPS else ""
+    label = f"{prefix}{control.name}" + (f" [{control.unit}]" if control.unit else "")
+    owner = f"{control.component}'s model: " if control.group == "nominal" else ""
+    title = f"{owner}{control.description} — allowed {control.allowed}; start {_text(control.start)}"
+    widgets = _real_widgets(control) if control.type == "Real" else _other_widgets(control)
+    return html.Div([html.Label(label, title=title, className="name"), *widgets,
+                     html.Div(id={"type": "refusal", "key": control.key}, className="refusal")], className="control")
+
+
+def _component_rows(items: list[Control]) -> list:
+    """The rows of one component; a nested parameter set of :data:`GROUPS` after the others, under its heading."""
+    from dash import html
+
+    rows, heading = [], None
+    for control in sorted(items, key=lambda c: c.group in GROUPS):  # stable: each set keeps its order
+        if control.group in GROUPS and control.group != heading:
+            heading = control.group
+            rows.append(html.Div(GROUPS[heading][1], className="group"))
+        rows.append(_control_row(control))
+    return rows
 
 
 def controls_layout(controls: list[Control]):
@@ -359,7 +441,7 @@ def controls_layout(controls: list[Control]):
     groups = OrderedDict()
     for control in controls:
         groups.setdefault(control.component, []).append(control)
-    return [html.Details([html.Summary(f"{component} ({len(items)})"), *[_control_row(c) for c in items]],
+    return [html.Details([html.Summary(f"{component} ({len(items)})"), *_component_rows(items)],
                          open=component in ("controller", "plant"))
             for component, items in groups.items()]
 
@@ -368,28 +450,39 @@ CSS = """
 body { font-family: sans-serif; margin: 0; }
 .top { display: flex; gap: 1em; align-items: end; padding: 0.5em 1em; background: #f4f4f4; flex-wrap: wrap; }
 .top label { display: block; font-size: 80%; color: #555; }
+.top .dash-input-container { width: 7.5em; }
 .main { display: flex; }
-.side { width: 30em; height: calc(100vh - 5em); overflow-y: auto; padding: 0 0.5em; font-size: 85%; }
+.side { width: 32em; height: calc(100vh - 5em); overflow-y: auto; padding: 0 0.5em; font-size: 85%; }
 .plots { flex: 1; padding: 0 1em; min-width: 0; }
-.control { display: grid; grid-template-columns: 10em 7em 1fr; gap: 0.3em; align-items: center; margin: 2px 0; }
-.control .choice { grid-column: 2 / span 2; }
-.control .refusal { grid-column: 1 / span 3; color: #b00; font-size: 90%; }
+.control { display: grid; grid-template-columns: 11em 8em 1fr 1.6em; gap: 0.3em; align-items: center;
+           margin: 2px 0; }
+.control .name { overflow: hidden; text-overflow: ellipsis; white-space: nowrap; }
+.control .choice { grid-column: 2 / span 3; }
+.control .refusal { grid-column: 1 / span 4; color: #b00; font-size: 90%; }
 .control .refusal:empty { display: none; }
+.control .range { display: none; grid-column: 2 / span 3; gap: 0.5em; align-items: center; color: #555; }
+.control:has(.tune-tick input:checked) .range { display: flex; }
+.control .range .dash-input-container { width: 13em; }
+.group { margin: 0.6em 0 0.2em; padding-top: 0.3em; border-top: 1px dotted #bbb; font-style: italic; color: #444; }
 .slider .rc-slider, .slider .dash-slider-container { margin: 0; padding: 0; }
 .failure { color: #b00; font-weight: bold; }
 .metrics { font-family: monospace; }
 .timing { color: #777; font-size: 80%; }
-.row { display: flex; gap: 1.5em; margin-bottom: 0.3em; }
+.help { color: #444; font-size: 90%; max-width: 60em; margin-bottom: 0.4em; }
+.row { display: flex; flex-wrap: wrap; gap: 1.5em; margin-bottom: 0.3em; }
 .row label { display: flex; gap: 0.4em; align-items: center; white-space: nowrap; }
-.row input { width: 5em; }
-.top input { width: 6em; }
+.row .dash-input-container { width: 6.5em; flex: none; }
 .section { border-top: 1px solid #ddd; margin-top: 0.5em; padding-top: 0.5em; }
+.section button { margin-right: 0.5em; }
+#tune-line { margin-top: 0.3em; word-break: break-all; }
 """
 
 
 def create_app(packages: list[Path]):
     """The Dash app serving ``packages`` (``.ssp`` files)."""
     from dash import Dash
+
+    from .tune_action import add_tune_callbacks
 
     packages = app_packages(packages)
     if not packages:
@@ -402,6 +495,7 @@ def create_app(packages: list[Path]):
     _add_redraw_callbacks(app, names)
     _add_band_callbacks(app)
     _add_export_callback(app)
+    add_tune_callbacks(app)
     return app
 
 
@@ -410,6 +504,7 @@ def _layout(packages: list[str], names: dict[str, str]):
     from dash import dcc, html
 
     from ..cosim.ssp import read_ssp
+    from .tune_action import tune_section
 
     first = packages[0]
     described = read_ssp(first)
@@ -443,6 +538,7 @@ def _layout(packages: list[str], names: dict[str, str]):
                 html.Div(id="metrics", className="metrics"),
                 html.Div(id="timing", className="timing"),
                 dcc.Graph(id="graph", config={"displaylogo": False}),
+                tune_section(),
                 html.Div([
                     html.H4("Robustness: Monte-Carlo band of e"),
                     html.Div([
@@ -554,19 +650,13 @@ def _add_redraw_callbacks(app, names: dict[str, str]) -> None:
             return (no_update, no_update, status, no_update, refusals, grid_refusal["step"], grid_refusal["stop"],
                     pins_text)
         parameters = overrides(controls, values)
-        key = (package, scenario, tuple(sorted(parameters.items())), step, stop)
+        key = run_key(package, scenario, parameters, step, stop)
         if state.last is not None and state.last["key"] == key:
             outcome = state.last
             run_seconds = decimation_seconds = 0.0
         else:
-            outcome = run_once(package, scenario, parameters, step, stop)
-            run_seconds = outcome["run_seconds"]
-            decimated = time.perf_counter()
-            outcome["traces"] = traces_of(outcome["result"]) if len(outcome["result"]) else {}
-            decimation_seconds = time.perf_counter() - decimated
-            outcome.update(key=key, values=values, parameters=parameters, package=package, scenario=scenario,
-                           step=step, stop=stop, controls=controls)
-            state.last = outcome
+            outcome = state.last = tab_run(package, scenario, controls, values, step, stop)
+            run_seconds, decimation_seconds = outcome["run_seconds"], outcome["decimation_seconds"]
         continuous = None
         if "continuous" in (show or []) and has_paper_plant(package):
             if key not in state.continuous:

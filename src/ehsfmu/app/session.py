@@ -30,7 +30,7 @@ from ..cosim.prepared import PreparedSystem
 from ..cosim.ssp import read_ssp
 from ..models.interfaces import INTERFACES
 
-__all__ = ["Control", "open_system", "controls_of", "decimate_min_max",
+__all__ = ["Control", "open_system", "controls_of", "decimate_min_max", "decimate_abs_max",
            "TRACE_BUCKETS"]
 
 #: Buckets of the min/max decimation: a trace sent to the browser has at most twice as many points,
@@ -77,7 +77,9 @@ class Control:
     """What the page needs to draw and check one parameter's control.
 
     ``low``/``high`` bound the value (``low_open``: strictly above ``low``); ``choices`` maps
-    the allowed integers of an enumeration to their names.
+    the allowed integers of an enumeration to their names; ``group`` names the nested parameter
+    set the parameter belongs to (``"nominal"``: the controller's model of the actuator), empty
+    for a parameter of the component's own set.
     """
 
     key: str
@@ -93,6 +95,7 @@ class Control:
     low_open: bool = False
     finite: bool = True
     choices: dict | None = None
+    group: str = ""
 
     @property
     def allowed(self) -> str:
@@ -141,27 +144,31 @@ class Control:
         return number
 
 
-def _dataclass_ranges(ssp_path) -> dict[str, dict]:
-    """``{"component.variable": field metadata}`` from the parameter dataclasses of the package's FMUs."""
-    ranges = {}
+def _dataclass_fields(ssp_path) -> dict[str, tuple[dict, str]]:
+    """``{"component.variable": (field metadata, group)}`` from the parameter dataclasses of the package's FMUs.
+
+    ``group`` is the nested parameter set of the field (``"nominal"``), empty for a top-level field.
+    """
+    found = {}
     for component in read_ssp(ssp_path).components:
         interface = INTERFACES.get(Path(component.source).stem)
         if interface is None:
             continue
         for variable in interface.variables():
             if variable.causality == "parameter" and variable.meta is not None:
-                ranges[f"{component.name}.{variable.name}"] = variable.meta
-    return ranges
+                group = variable.path[0] if len(variable.path) > 1 else ""
+                found[f"{component.name}.{variable.name}"] = (variable.meta, group)
+    return found
 
 
 def controls_of(ssp_path, tunables) -> list[Control]:
     """One control per tunable, its range from the model description, else from the dataclasses."""
-    ranges = _dataclass_ranges(ssp_path)
+    known = _dataclass_fields(ssp_path)
     controls = []
     for t in tunables:
         if t.causality != "parameter":  # inputs are driven by their connections
             continue
-        meta = ranges.get(t.key, {})
+        meta, group = known.get(t.key, ({}, ""))
         low, high = t.min, t.max
         low_open = False
         if low is None and meta.get("low") is not None:
@@ -170,7 +177,7 @@ def controls_of(ssp_path, tunables) -> list[Control]:
             high = float(meta["high"])
         controls.append(Control(t.key, t.component, t.name, t.type, t.unit or "", t.description or "", t.start,
                                 t.value, low, high, low_open, bool(meta.get("finite", True)),
-                                meta.get("choices") if t.type in ("Integer", "Enumeration") else None))
+                                meta.get("choices") if t.type in ("Integer", "Enumeration") else None, group))
     return controls
 
 
@@ -195,3 +202,21 @@ def decimate_min_max(time: np.ndarray, values: np.ndarray, buckets: int = TRACE_
         high_index[-1] = last[np.argmax(values[last])]
     picked = np.sort(np.stack([low_index, high_index], axis=1), axis=1).ravel()
     return time[picked], values[picked]
+
+
+def decimate_abs_max(time: np.ndarray, values: np.ndarray, buckets: int = TRACE_BUCKETS):
+    """``(time, |values|)`` reduced to each bucket's greatest magnitude, at the time it occurs.
+
+    The upper envelope of :math:`|x|` (one point per bucket, the buckets of
+    :func:`decimate_min_max`): what a log axis shows of a signal that changes sign.
+    """
+    time, magnitude = np.asarray(time), np.abs(np.asarray(values))
+    n = len(magnitude)
+    if n <= buckets:
+        return time, magnitude
+    width = n // buckets
+    index = np.arange(buckets) * width + np.argmax(magnitude[:width * buckets].reshape(buckets, width), axis=1)
+    if n > width * buckets:  # the remainder joins the last bucket
+        last = np.arange((buckets - 1) * width, n)
+        index[-1] = last[np.argmax(magnitude[last])]
+    return time[index], magnitude[index]
