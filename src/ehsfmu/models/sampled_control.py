@@ -113,7 +113,7 @@ VALIDATED_STEPS = {"sampled-data": (1e-4, 2e-3), "paper": (0.0, 1e-4), "integral
 
 
 def start_transient_rhs(t: float, deviation, pole: float) -> tuple[float, float, float]:
-    """Right-hand side of the reference model's deviation :math:`\delta = f - y_d`: a triple pole at ``-pole``."""
+    r"""Right-hand side of the reference model's deviation :math:`\delta = f - y_d`: a triple pole at ``-pole``."""
     d0, d1, d2 = deviation
     return (d1, d2, -pole * (3.0 * d2 + pole * (3.0 * d1 + pole * d0)))
 
