@@ -32,8 +32,8 @@ from ehsfmu.models.parameters import ActuatorParameters, ControllerParameters, P
 from ehsfmu.models.plant import ChamberVolumeError, Plant
 from ehsfmu.models.reference import sine_reference
 from ehsfmu.models.sampled_control import (SampledHOSMC, backward_derivatives, controller_model, feedback_schedule,
-                                           feedforward, implicit_gains, implicit_reaching, slow_gain,
-                                           start_transient_rhs, step_warning)
+                                           feedforward, held_feedback, implicit_gains, implicit_reaching,
+                                           slow_gain, start_transient_rhs, step_warning)
 from native_hosmc import (D, D3, D4, FMU_PROTOTYPES, MESSAGE_SIZE, P_A, P_C, P_D, SIZE, STATUS,
                           HOSMCControllerInstance, SampledHOSMCState, actuators, assert_identical, bind, bits,
                           message_buffer)
@@ -56,6 +56,7 @@ def c(native_models):
     return bind(native_models, {**FMU_PROTOTYPES,
         "start_transient_rhs": (None, [P_D, D, P_D]),
         "feedback_schedule": (status, [D, P_C, P_D, P_D, P_INT, text, SIZE]),
+        "held_feedback": (D, [D, D, D, D]),
         "implicit_gains": (None, [D, P_C, P_D]),
         "implicit_reaching": (D, [D, D, D, D]),
         "slow_gain": (status, [D, P_A, P_D, text, SIZE]),
@@ -253,6 +254,17 @@ def test_feedback_schedule_is_bit_identical_at_the_jumps_of_m(c):
     jumps = sum(counts[i] != counts[i + 1] for i in range(0, len(counts) - 1, 3)) + \
         sum(counts[i + 1] != counts[i + 2] for i in range(0, len(counts) - 2, 3))
     assert jumps >= 20  # M changes across many of these points: the rule's edges are what is compared
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(latest=st.floats(-50.0, 50.0), previous=st.floats(-50.0, 50.0), data=st.data(),
+       samples=st.one_of(st.integers(1, 20), st.integers(1, 10 ** 9)))
+def test_held_feedback_is_bit_identical(c, latest, previous, data, samples):
+    """The ramp from v_{j-1} to v_j across a period, at every sample of it (Python's ints as C's doubles)."""
+    within = data.draw(st.integers(0, samples - 1))
+    for k in {0, within, samples - 1}:
+        assert_identical([c.held_feedback(latest, previous, float(k), float(samples))],
+                         [held_feedback(latest, previous, k, samples)])
 
 
 @settings(max_examples=examples(300), deadline=None)
