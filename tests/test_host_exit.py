@@ -10,8 +10,9 @@ main; in the other five the same write went unnoticed, which only valgrind shows
 - a C host (``c_host/exit_host.c``) that returns from main, with and without ``dlclose``,
   runs every pythonfmu FMU again and again, each run a fresh process;
 - a Python host runs ``fmpy.simulate_fmu`` and ends as any script ends;
-- at full size (``EHSFMU_TEST_SIZE=full``), the C host on an FMU without numpy and the Python
-  host under valgrind: no access to freed memory from pythonfmu's binary or the layer.
+- at full size (``EHSFMU_TEST_SIZE=full``; collected then only), the C host on an FMU without
+  numpy and the Python host under valgrind: no access to freed memory from pythonfmu's binary or
+  the layer.
 """
 from __future__ import annotations
 
@@ -145,29 +146,27 @@ def test_freed_accesses_finds_what_valgrind_reported_before_the_fix():
     assert len(found) == 1 and "finalizePythonInterpreter" in found[0]
 
 
-def _valgrind():
-    if not FULL:
-        pytest.skip("valgrind runs at full size only (EHSFMU_TEST_SIZE=full): about a minute")
+def _valgrind() -> str:
     if shutil.which("valgrind") is None:
         pytest.skip("needs valgrind")
     return shutil.which("valgrind")
 
 
-def test_under_valgrind_a_c_host_touches_no_freed_memory_at_exit(exit_host, unzipped):
-    """EHSPlant imports no numpy: its exit never aborted, but wrote into freed memory all the same."""
-    valgrind = _valgrind()
-    library, guid, resources = unzipped("EHSPlant")
-    run = subprocess.run([valgrind, "--num-callers=30", str(exit_host), "0", str(library), guid, resources],
-                         capture_output=True, text=True, env=_host_environment(), timeout=600)
-    assert run.returncode == 0, run.stderr[-3000:]
-    assert "ERROR SUMMARY" in run.stderr
-    assert _freed_accesses(run.stderr, (STATUS_LAYER_INNER, library.name)) == []
+if FULL:  # about 40 s under valgrind: collected at full size only (tests/sizes.py), so no skip in the default run
+    def test_under_valgrind_a_c_host_touches_no_freed_memory_at_exit(exit_host, unzipped):
+        """EHSPlant imports no numpy: its exit never aborted, but wrote into freed memory all the same."""
+        valgrind = _valgrind()
+        library, guid, resources = unzipped("EHSPlant")
+        run = subprocess.run([valgrind, "--num-callers=30", str(exit_host), "0", str(library), guid, resources],
+                             capture_output=True, text=True, env=_host_environment(), timeout=600)
+        assert run.returncode == 0, run.stderr[-3000:]
+        assert "ERROR SUMMARY" in run.stderr
+        assert _freed_accesses(run.stderr, (STATUS_LAYER_INNER, library.name)) == []
 
-
-def test_under_valgrind_a_python_host_touches_no_freed_memory_at_exit(built):
-    valgrind = _valgrind()
-    fmu = str(built / "fmus" / "HOSMCController.fmu")
-    run = subprocess.run([valgrind, "--num-callers=30", sys.executable, "-c", PYTHON_HOST, fmu], capture_output=True,
-                         text=True, timeout=900)
-    assert run.returncode == 0 and "rows 21" in run.stdout, run.stderr[-3000:]
-    assert _freed_accesses(run.stderr, (STATUS_LAYER_INNER, "HOSMCController.so")) == []
+    def test_under_valgrind_a_python_host_touches_no_freed_memory_at_exit(built):
+        valgrind = _valgrind()
+        fmu = str(built / "fmus" / "HOSMCController.fmu")
+        run = subprocess.run([valgrind, "--num-callers=30", sys.executable, "-c", PYTHON_HOST, fmu],
+                             capture_output=True, text=True, timeout=900)
+        assert run.returncode == 0 and "rows 21" in run.stdout, run.stderr[-3000:]
+        assert _freed_accesses(run.stderr, (STATUS_LAYER_INNER, "HOSMCController.so")) == []

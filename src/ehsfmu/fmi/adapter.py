@@ -294,6 +294,20 @@ class FmuVariables:
         model state (a discard puts the model back, so its start time is the FMU's time,
         checked by :meth:`begin_step`). The models are deterministic: it would fail again.
         A state that cannot be compared is taken as another state.
+
+        Parameters
+        ----------
+        step_size : float
+            The communication step asked for.
+        inputs : tuple of float
+            The slave's inputs, in the interface's order.
+        state : object
+            The model's state at the step's start, as :meth:`guarded_step` gets it.
+
+        Returns
+        -------
+        bool
+            True if the step must be refused.
         """
         if self.discarded is None:
             return False

@@ -26,24 +26,25 @@
  *    site-packages (numpy) are found. No LD_PRELOAD, no PYTHONPATH.
  *
  * 4. Process exit. pythonfmu's binary keeps its interpreter state in a static
- *    std::shared_ptr that two of its own exit routines release: the C++ static
+ *    std::shared_ptr that two of its own exit routines release: its C++ static
  *    destructor (registered with __cxa_atexit when the library loads) and an ELF
- *    destructor, onLibraryUnload, that assigns nullptr to it. dlclose runs them in that
- *    order reversed (ELF destructors, then __cxa_finalize), and that order is safe. But
- *    the library never unloads (its STB_GNU_UNIQUE symbols make it NODELETE), so they
+ *    destructor, onLibraryUnload, that assigns nullptr to it. dlclose would run the
+ *    ELF destructor first and the static one after it (crtstuff's destructor, the first
+ *    of the array and so the last run, calls __cxa_finalize): a safe order. But the
+ *    library is never unloaded (its STB_GNU_UNIQUE symbols make it NODELETE), so both
  *    run at exit(), where glibc runs every __cxa_atexit handler first and the ELF
  *    destructors afterwards from _dl_fini: onLibraryUnload then releases a shared_ptr
- *    already destroyed, decrementing a use count inside the control block that the
+ *    already destroyed, decrementing a use count inside the control block the
  *    destructor freed, i.e. malloc's free-list link of that chunk. A later free() that
  *    walks the list aborts ("free(): corrupted unsorted chunks"): in practice the
  *    close_units of numpy's bundled libgfortran, so only the FMUs that import numpy
- *    abort, but every pythonfmu FMU corrupts the heap this way. This layer therefore
- *    registers, right after loading pythonfmu's binary, an exit handler that runs that
- *    binary's ELF destructors in the loader's order: exit handlers run last registered
- *    first, so it runs before pythonfmu's static destructor, and __cxa_finalize (the
- *    first destructor of the array, run last) then runs that destructor on a released
- *    shared_ptr and unregisters it. When _dl_fini runs the same destructors again they
- *    find nothing left to do (onLibraryUnload assigns nullptr to an empty shared_ptr,
+ *    abort, but every pythonfmu FMU corrupts the heap this way. Right after loading
+ *    pythonfmu's binary this layer therefore registers an exit handler that runs that
+ *    binary's ELF destructors in the loader's order. Exit handlers run last registered
+ *    first, so it runs before pythonfmu's static destructor: onLibraryUnload releases
+ *    the live shared_ptr, then __cxa_finalize runs the static destructor on the empty
+ *    one and unregisters it. When _dl_fini runs the same destructors again they find
+ *    nothing left to do (onLibraryUnload assigns nullptr to an empty shared_ptr,
  *    crtstuff's destructor runs once). A host that unloads this layer runs the handler
  *    at its dlclose instead.
  *
@@ -53,12 +54,13 @@
  *
  * After a discarded doStep, fmi2GetRealStatus(fmi2LastSuccessfulTime) returns the
  * step's start (nothing of the step was kept) and fmi2GetBooleanStatus(fmi2Terminated)
- * returns fmi2True, as the native harness does: the adapters discard a step only when
- * the model failed numerically, which a shorter step only approaches (a chamber volume
- * that vanishes), so the FMU asks the importer to end at the step's start (FMI 2.0
- * section 4.2.3) rather than to retry. A host that retries anyway gets fmi2Error from
- * the adapter for the same step from the same state. The request holds until a step
- * succeeds, an FMU state is set, or the instance is reset or terminated.
+ * returns fmi2True, as the native harness does after every discard: the adapters
+ * discard a step only when the model failed numerically (a chamber volume that vanishes,
+ * which a shorter step only approaches; an overflow), so the FMU asks the importer to
+ * end at the step's start (FMI 2.0 section 4.2.3) rather than to retry. A host that
+ * retries anyway gets fmi2Error from the adapter for the same step from the same state.
+ * The request holds until a step succeeds, an FMU state is set, or the instance is reset
+ * or terminated.
  *
  * Build-time definitions: EHSFMU_LIBPYTHON (path of libpython), EHSFMU_LIBPYTHON_SONAME
  * (its soname), EHSFMU_PYTHON (path of the interpreter whose environment the FMU uses).
