@@ -173,8 +173,13 @@ def _declared_dependencies(driver: _Driver) -> dict:
 @pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("name", NAMES)
 def test_perturbing_each_input_changes_exactly_the_outputs_declared_to_depend_on_it(built, name, version):
+    """One declaration covers every design of an FMU (a parameter picks it): it is the union of what each does."""
     driver = _Driver(_fmu(built, "native" if version == 2 else "fmi3", name), version)
-    assert _measured_dependencies(driver) == _declared_dependencies(driver)
+    measured = _measured_dependencies(driver)
+    if name == "HOSMCController":
+        sampled = _measured_dependencies(driver, {"design": 1})
+        measured = {output: measured[output] | sampled[output] for output in measured}
+    assert measured == _declared_dependencies(driver)
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -187,8 +192,6 @@ def test_the_sampled_design_s_initial_outputs_depend_on_what_its_model_says(buil
     assert measured == {"Vin": set(driver.inputs), "xhat1": set(), "xhat2": set(), "xhat3": set(), "s": set()}
 
 
-@pytest.mark.xfail(strict=True, reason="INTERFACES['HOSMCController'] declares Vin <- F_ref .. d3F_ref at "
-                                       "initialization (design 0); design 1's Vin also depends on F_meas")
 @pytest.mark.parametrize("version", [2, 3])
 def test_the_sampled_design_depends_on_no_input_it_does_not_declare(built, version):
     """The declaration must cover both designs (design is a parameter, the description is one): fewer actual

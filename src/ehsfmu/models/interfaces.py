@@ -20,7 +20,9 @@ initializes, and is declared with the table (``initial_dependencies``):
 - HOSMC (observer (8), law (22)) evaluates the law on the observer's initial estimate,
   a parameter, and on the reference: ``Vin`` depends on ``F_ref`` .. ``d3F_ref``, the
   surface ``s`` of eq. (13) on ``F_ref`` .. ``d2F_ref``; ``F_meas`` enters only the
-  observer's integration in each step;
+  observer's integration in each step. The sampled-data design (``design = 1``) starts its
+  reference model at the measured force: its ``Vin`` also depends on ``F_meas`` (declared,
+  one declaration for both designs), its ``s`` on nothing (zero until the first feedback);
 - the PIOBC law likewise: ``Vin`` on ``F_ref`` .. ``d3F_ref``;
 - the PI samples ``e = F_ref - F_meas`` and ``Vin = Kp e + integral``: both on ``F_meas``
   and ``F_ref``; the integrator starts at 0;
@@ -154,7 +156,7 @@ INTERFACES = {interface.name: interface for interface in (
                                 ("P2", "Pa", "rod-side pressure (absolute)"), ("xv", "1", "spool position, -1 .. 1"))),
     Interface("HOSMCController", "High-gain observer (8) and sliding-mode force law (22)", ControllerParameters,
               CONTROLLER_INPUTS, (CONTROLLER_OUTPUT, *_ESTIMATES, ("s", "N/s2", "estimated sliding surface, eq. (13)")),
-              initial_dependencies=(("Vin", _REFERENCE), ("s", _REFERENCE[:3]))),
+              initial_dependencies=(("Vin", ("F_meas", *_REFERENCE)), ("s", _REFERENCE[:3]))),
     Interface("PIOBCController", "PI observer and backstepping force law (reconstruction of the paper's "
               "baseline [26])", PIOBCParameters, CONTROLLER_INPUTS,
               (CONTROLLER_OUTPUT, *_ESTIMATES, ("sigma", "N.s", "integral of the output error y - xhat1")),

@@ -228,7 +228,8 @@ def compiled_supports(plant, controller) -> bool:
     """Whether the loop of ``plant`` and ``controller`` has a compiled form (else the reference solves it)."""
     if type(plant) is not PlantParameters or type(controller) not in KINDS:
         return False
-    return not (isinstance(controller, ControllerParameters) and controller.disturbance_rejection)
+    # the variants are solved by the reference; design 1 has no continuous form, which the reference says
+    return not (isinstance(controller, ControllerParameters) and (controller.disturbance_rejection or controller.design))
 
 
 def controller_argument(controller):
