@@ -256,8 +256,8 @@ def exit_process(status: int) -> None:
     finalizers of those in reference cycles do not run (with ``os._exit`` none did), and
     that collection is most of the time a plain exit takes after a co-simulation. From
     the end of ``ehsfmu simulate`` (0.05 s of fig3 on the native package) to the end of
-    its process, minimum and median of 20-24 runs in each of three sittings on a shared
-    2-core machine: 0.03-0.05 and 0.07-0.08 s, against 0.13 and 0.22-0.25 s for a plain
+    its process, minimum and median of 16-24 runs in each of three sittings on a shared
+    2-core machine: 0.03-0.05 and 0.07-0.08 s, against 0.13-0.17 and 0.22-0.26 s for a plain
     exit and 0.01-0.02 and 0.04-0.06 s for ``os._exit``, which skips every handler.
     Raises :class:`SystemExit`.
     """
