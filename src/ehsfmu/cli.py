@@ -597,12 +597,30 @@ def _build(args) -> int:
     return 0
 
 
+def _show_fmu_warnings_as_lines(command: str) -> None:
+    """An FMU's warning (:class:`~ehsfmu.cosim.master.FmuWarning`) as one line on stderr, once per message."""
+    import warnings
+
+    from .cosim.master import FmuWarning
+
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, FmuWarning):
+            print(f"ehsfmu {command}: warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+
+
 def main(argv=None) -> int:
     from .cosim.master import CoSimulationError, ParameterError
     from .cosim.ssp import SspError
 
     argv = _attach_negative_values(list(sys.argv[1:] if argv is None else argv))
     args = _build_parser().parse_args(argv)
+    _show_fmu_warnings_as_lines(args.command)
     try:
         return {"build": _build, "simulate": _simulate, "compare": _compare, "sweep": _sweep, "tune": _tune,
                 "figures": _figures, "convergence": _convergence, "robustness": _robustness,

@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 import shutil
 import tempfile
+import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,7 +50,7 @@ from .instances import create_instance, exit_process, extracted, fmus_loaded
 from .results import ArraySink, Decimated, file_sink, write_csv
 from .ssp import SspError, SystemDescription, read_ssp
 
-__all__ = ["CoSimulationError", "ParameterError", "CoSimulation", "TimeGrid", "simulate_ssp", "write_csv",
+__all__ = ["CoSimulationError", "ParameterError", "FmuWarning", "CoSimulation", "TimeGrid", "simulate_ssp", "write_csv",
            "gauss_seidel_order", "exit_process", "fmus_loaded", "MAX_STEPS", "MAX_ARRAY_BYTES"]
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -64,6 +65,10 @@ MAX_ARRAY_BYTES = 4 * 2 ** 30
 _SSP_TYPES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Real": "Real", "Integer": "Integer",
               "Boolean": "Boolean",
               "Enumeration": "Enumeration"}
+
+
+class FmuWarning(UserWarning):
+    """A message an FMU logged with status Warning (a run that goes on), named by its instance."""
 
 
 class CoSimulationError(RuntimeError):
@@ -593,11 +598,14 @@ class CoSimulation:
             if done < count:
                 failure = loop.failure
                 instance = loop.instances[failure.instance]
+                for other in loop.instances:  # the others' warnings of the block come before the failure
+                    if other is not instance and other.log and all(level < 3 for level, _, _ in other.log):
+                        self._status(other, t0 + failure.step * h, "doStep", 0)
                 self._status(instance, t0 + failure.step * h, stepper.CALLS[failure.call], failure.status)
                 raise CoSimulationError(f"{instance.name} failed in {stepper.CALLS[failure.call]} at "
                                         f"t = {t0 + failure.step * h:.6g} s: status {failure.status}",
                                         component=instance.name, time=t0 + failure.step * h)
-            for instance in loop.instances:  # messages of a block: errors end the run, the rest are dropped
+            for instance in loop.instances:  # messages of a block: errors end the run, warnings are passed on
                 if instance.log:
                     self._status(instance, t0 + k * h, "doStep", 0)
             if k == n_steps:
@@ -611,9 +619,12 @@ class CoSimulation:
             sink.close()
 
     def _status(self, instance, time, what, status):
-        """Raise if an FMI call returned an error status or the FMU logged an error."""
+        """Raise if an FMI call returned an error status or the FMU logged an error; pass its warnings on."""
         if status > 1 or any(s >= 3 for s, _, _ in instance.log):
             self._call(instance, time, what, _raise_status, what, status)
+        for level, _, message in instance.log:
+            if level == 1:
+                warnings.warn(f"{instance.name}: {message}", FmuWarning, stacklevel=2)
         instance.log.clear()
 
     def _apply_parameters(self, instance, time):

@@ -467,12 +467,31 @@ class SampledController(_ModelLife):
         The model class, built from the interface's parameter dataclass.
     publish : callable
         ``publish(model) -> tuple`` of the diagnostic values.
+    warning : callable, optional
+        ``warning(step_size, params) -> str | None``: the warning logged (once per initialization, after
+        the first successful step it concerns) when the step lies outside the range the model was shown to
+        hold at, as the native harness logs its model's step warning.
     """
 
-    def __init__(self, slave, interface, model, publish):
+    def __init__(self, slave, interface, model, publish, warning=None):
         self.publish = publish
+        self.warning = warning
+        self.warned = False
         self.names = [name for name, _, _ in interface.outputs[1:]]
         super().__init__(slave, interface, model)
+
+    def initialize(self) -> None:
+        self.warned = False
+        super().initialize()
+
+    def step(self, current_time: float, step_size: float) -> bool:
+        done = super().step(current_time, step_size)
+        if done and self.warning is not None and not self.warned and self.model is not None:
+            message = self.warning(step_size, self.model.params)
+            if message is not None:
+                self.warned = True  # once: a host at its own fixed step would otherwise hear it every step
+                self.slave.log(message, Fmi2Status.warning)
+        return done
 
     def _advance(self, step_size: float) -> None:
         self.model.advance(step_size)

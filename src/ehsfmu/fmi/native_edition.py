@@ -178,11 +178,25 @@ def model_table(interface: Interface, guid: str) -> str:
               "{", f"    return {name}_initialize(({name}Instance *)instance, start_time, message, size);", "}", "",
               f"static ModelStatus step(void *instance, double time, double step_size, char *message, size_t size)",
               "{", f"    return {name}_step(({name}Instance *)instance, time, step_size, message, size);", "}", "",
+              *_step_warning_function(name),
               "const ModelDescriptor ehsfmu_model = {",
               f"    {_c_string(name)}, {_c_string(guid)}, sizeof({name}Instance),",
-              f"    variables, sizeof variables / sizeof variables[0], initialize, step",
+              f"    variables, sizeof variables / sizeof variables[0], initialize, step,",
+              f"    {'warn_of_step' if name in STEP_WARNINGS else 'NULL'}",
               "};", ""]
     return "\n".join(lines)
+
+
+#: The models that warn about a communication step outside the range they were shown to hold at.
+STEP_WARNINGS = ("HOSMCController",)
+
+
+def _step_warning_function(name: str) -> list[str]:
+    """The descriptor's ``step_warning`` for a model of :data:`STEP_WARNINGS` (none for the others)."""
+    if name not in STEP_WARNINGS:
+        return []
+    return ["static int warn_of_step(const void *instance, double step_size, char *message, size_t size)", "{",
+            f"    return {name}_step_warning((const {name}Instance *)instance, step_size, message, size);", "}", ""]
 
 
 def guid_of(interface: Interface) -> str:

@@ -45,6 +45,9 @@ typedef struct {
     size_t n_variables;
     ModelStatus (*initialize)(void *instance, double start_time, char *message, size_t size);
     ModelStatus (*step)(void *instance, double time, double step_size, char *message, size_t size);
+    /* Optional (NULL: none): 1 with a message when the communication step lies outside the range the
+     * model was shown to hold at; the harness logs it once per initialization, at the first such step. */
+    int (*step_warning)(const void *instance, double step_size, char *message, size_t size);
 } ModelDescriptor;
 
 /* The model of this FMU binary (each FMU is compiled with one generated <Model>_model.c). */

@@ -59,6 +59,7 @@ void instance_reset(Instance *instance)
     snprintf(instance->progress.failure, FAILURE_SIZE, "not initialized");
     instance->discarded = 0;
     instance->terminate_requested = 0;
+    instance->step_warned = 0;
 }
 
 int instance_name_valid(const char *name)
@@ -300,6 +301,13 @@ Status instance_do_step(Instance *instance, double time, double step_size)
     instance->terminate_requested = 0;
     instance->progress.time = time + step_size;
     instance->progress.last_successful_time = instance->progress.time;
+    if (!instance->step_warned && instance->model->step_warning != NULL &&
+        instance->model->step_warning(instance->data, step_size, instance->message, sizeof instance->message)) {
+        /* once: a host at its own fixed step would otherwise hear it every step */
+        instance->step_warned = 1;
+        instance_log(instance, STATUS_WARNING, "%s", instance->message);
+        return STATUS_WARNING;
+    }
     return STATUS_OK;
 }
 

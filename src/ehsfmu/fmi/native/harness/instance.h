@@ -75,6 +75,7 @@ typedef struct {
     unsigned char *backup;          /* the instance at the start of the current step */
     unsigned char *scratch;         /* a copy of a deserialized instance, to check it */
     int discarded;                  /* the last step was discarded; data equals backup since */
+    int step_warned;                /* the model's step warning was logged since initialization */
     double discarded_step;          /* its step size */
     int terminate_requested;        /* the last step was discarded: the FMU asks to end */
     StateNode *states;              /* the FMU states made by this instance */

@@ -530,6 +530,11 @@ ModelStatus HOSMCController_initialize(HOSMCControllerInstance *m, double start_
     return publish(m, message, size);
 }
 
+int HOSMCController_step_warning(const HOSMCControllerInstance *m, double step_size, char *message, size_t size)
+{
+    return step_warning(step_size, &m->params, message, size);
+}
+
 ModelStatus HOSMCController_step(HOSMCControllerInstance *m, double time, double step_size, char *message,
                                  size_t size)
 {

@@ -106,6 +106,10 @@ typedef struct {
 } HOSMCControllerInstance;
 
 ModelStatus HOSMCController_initialize(HOSMCControllerInstance *m, double start_time, char *message, size_t size);
+/* 1 with the warning in message[size] when step_size lies outside the range where the selected form
+ * (params.design, params.disturbance_rejection) was shown to hold (step_warning of sampled_control.h). */
+int HOSMCController_step_warning(const HOSMCControllerInstance *m, double step_size, char *message, size_t size);
+
 ModelStatus HOSMCController_step(HOSMCControllerInstance *m, double time, double step_size, char *message,
                                  size_t size);
 
