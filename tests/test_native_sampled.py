@@ -722,13 +722,16 @@ def test_the_python_continuous_loop_refuses_design_1():
     closed_loop_rhs(PlantParameters(), ControllerParameters(), ReferenceParameters())  # design 0 runs
 
 
-def test_the_compiled_continuous_loop_refuses_design_1_with_the_python_text():
+def test_the_compiled_continuous_loop_leaves_design_1_to_the_reference_which_refuses_it():
+    """compiled_supports is False for design 1: the compiled solve refuses it before any C runs, and the
+    solve that picks one (solve_closed_loop) passes it to the reference, whose ValueError says why."""
     from ehsfmu.studies.continuous import NO_CONTINUOUS_FORM
-    from ehsfmu.studies.continuous_compiled import CompiledSolverUnavailable, compiled_closed_loop
+    from ehsfmu.studies.continuous_compiled import compiled_closed_loop, compiled_supports, solve_closed_loop
 
-    try:
-        with pytest.raises(RuntimeError) as raised:
-            compiled_closed_loop(controller=ControllerParameters(design=1), stop_time=0.01)
-    except CompiledSolverUnavailable as error:
-        pytest.skip(f"no compiled continuous loop here: {error}")
+    assert not compiled_supports(PlantParameters(), ControllerParameters(design=1))
+    assert compiled_supports(PlantParameters(), ControllerParameters())
+    with pytest.raises(ValueError, match="no compiled form"):
+        compiled_closed_loop(controller=ControllerParameters(design=1), stop_time=0.01)
+    with pytest.raises(ValueError) as raised:
+        solve_closed_loop(controller=ControllerParameters(design=1), stop_time=0.01)
     assert NO_CONTINUOUS_FORM in str(raised.value)
