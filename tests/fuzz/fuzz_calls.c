@@ -174,7 +174,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             const double t = kind < 200 ? e.time : take_double(&b, e.time);
             const double h = kind < 100 ? 1e-4 : take_double(&b, 1e-4);
             status = fmu_do_step(&fmu, t, h, &terminate);
-            if (status == OK) {
+            /* a warning (the controller's step outside the range its form was shown for) is a step taken */
+            if (status == OK || status == WARNING) {
                 if (e.phase != STEPPING || e.failed) FAIL("doStep OK in phase %d (failed %d)", e.phase, e.failed);
                 if (!(h > 0.0 && isfinite(t + h))) FAIL("doStep(%g, %g) OK", t, h);
                 if (e.stop_defined && t + h > e.stop + 1e-9 * fmax(1.0, fabs(e.stop)))
