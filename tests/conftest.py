@@ -7,7 +7,7 @@ the others wait on a file lock and use it (:func:`shared_folder`).
 
 Where a C compiler exists, a native build that fails is an error of the tests that need it,
 never a skip. With ``CI=true`` a skip that ``tests/allowed_skips.txt`` does not list fails
-the run (:func:`pytest_sessionfinish`); ``-rs`` (``pyproject.toml``) prints every skip with its
+the run (:func:`pytest_sessionfinish`); ``-rfEs`` (``pyproject.toml``) prints every skip with its
 reason.
 """
 from __future__ import annotations
