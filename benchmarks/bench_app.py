@@ -1,6 +1,6 @@
-"""Tuning page latency: slider release to redrawn plot in headless Chromium, and the 50-draw band.
+"""Tuning page latency: slider release to redrawn plot in headless Chromium, the 50-draw band, Tune.
 
-    python benchmarks/bench_app.py [--ssp ssp/native/EHSForceControl.ssp] [--moves 15] [--draws 50]
+    python benchmarks/bench_app.py [--ssp ssp/native/EHSForceControl.ssp] [--moves 15] [--draws 50] [--tune a,b]
 
 Starts ``ehsfmu app`` on the package (fig3, h = 1e-4 s, 10 s: the page's defaults), opens it
 in the distribution's headless Chromium, and releases the ε slider at alternating positions.
@@ -16,6 +16,12 @@ Per move, from the browser's clocks (Resource Timing of the Dash requests, Plotl
 
 Then the Monte-Carlo band of 50 draws (±20 % on beta_e, K, m, c, ks) on 2 workers: from the
 click to the drawn band. Prints medians and the spread (min, max).
+
+Then **Tune** with the page's defaults (2 draws, 4 s runs, 40 trials, the page's h) on the parameters
+of ``--tune`` (default the sliding surface's a and Gamma, the output saturated to the valve's range
+so that the paper's law can be feasible): from the click to the first progress line, to the result
+line, and to the fields set and the loop redrawn; then a second Tune cancelled once its runs
+started: from the click on Cancel to the page saying so.
 """
 from __future__ import annotations
 
@@ -64,11 +70,60 @@ def summary(name, values, unit="ms"):
             f"max {max(values):7.1f}")
 
 
+def _element(driver, kind, key):
+    return driver.execute_script("return document.getElementById(arguments[0])",
+                                 json.dumps({"key": key, "type": kind}, separators=(",", ":")))
+
+
+def _saturate_output(driver) -> None:
+    """controller.saturate_output = true through its dropdown, and the rerun."""
+    from selenium.webdriver.common.by import By
+
+    driver.execute_script("document.querySelectorAll('details').forEach(d => d.open = true)")
+    before = driver.find_element(By.ID, "status").text
+    _element(driver, "other", "controller.saturate_output").click()
+    option = wait_for(lambda: next(o for o in driver.find_elements(By.CSS_SELECTOR, "label.dash-dropdown-option")
+                                   if o.find_element(By.TAG_NAME, "input").get_attribute("value") == "true"))
+    option.click()
+    wait_for(lambda: driver.find_element(By.ID, "status").text != before)
+
+
+def bench_tune(driver, keys: list[str]) -> None:
+    """Tune with the page's defaults on ``keys``: click to first progress, to result, to the redraw; and Cancel."""
+    from selenium.webdriver.common.by import By
+
+    _saturate_output(driver)
+    for key in keys:
+        _element(driver, "tune", key).find_element(By.TAG_NAME, "input").click()
+    progress = driver.find_element(By.ID, "tune-progress")
+    status = driver.find_element(By.ID, "status").text
+    started = time.perf_counter()
+    driver.find_element(By.ID, "tune-run").click()
+    wait_for(lambda: "trials done" in progress.text, timeout=600)
+    first = time.perf_counter() - started
+    line = wait_for(lambda: driver.find_element(By.ID, "tune-line").text, timeout=1800)
+    result = time.perf_counter() - started
+    wait_for(lambda: driver.find_element(By.ID, "status").text != status, timeout=120)
+    redrawn = time.perf_counter() - started
+    print(f"Tune on {', '.join(keys)} with the page's defaults ({progress.text}):")
+    print(f"  click -> first progress {first:.1f} s, -> result {result:.1f} s, "
+          f"-> fields set and redrawn {redrawn:.1f} s")
+    print(f"  {line}")
+    driver.find_element(By.ID, "tune-run").click()
+    wait_for(lambda: re.search(r"\(([1-9]\d*) runs", progress.text), timeout=600)
+    asked = time.perf_counter()
+    driver.find_element(By.ID, "tune-cancel").click()
+    wait_for(lambda: progress.text.startswith("cancelled"), timeout=60)
+    print(f"  a second Tune cancelled: click -> '{progress.text}' in {time.perf_counter() - asked:.2f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--ssp", type=Path, default=ROOT / "ssp" / "native" / "EHSForceControl.ssp")
     parser.add_argument("--moves", type=int, default=15)
     parser.add_argument("--draws", type=int, default=50)
+    parser.add_argument("--tune", default="controller.a,controller.Gamma",
+                        help="the parameters ticked for Tune, comma-separated (default: controller.a,controller.Gamma)")
     args = parser.parse_args()
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
@@ -138,6 +193,7 @@ def main() -> None:
         band = time.perf_counter() - started
         print(f"band of {args.draws} draws on the page (click -> drawn band): {band:.2f} s; "
               f"{driver.find_element(By.ID, 'band-share').text}")
+        bench_tune(driver, args.tune.split(","))
     finally:
         driver.quit()
         server.terminate()

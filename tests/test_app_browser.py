@@ -9,7 +9,6 @@ import json
 import math
 import os
 import re
-import shutil
 import socket
 import subprocess
 import sys
@@ -128,7 +127,7 @@ def slider_position(driver, key) -> float:
 def screenshot(driver, root, tmp_path):
     """The page as the docs show it; the docs' copy is refreshed only on request (a test run leaves the
     checkout as it was)."""
-    driver.set_window_size(1500, 1850)  # tall enough for Tune and the band under the plot
+    driver.set_window_size(1500, 2150)  # tall enough for Tune and the band under the plot
     driver.execute_script("window.scrollTo(0, 0)")
     time.sleep(1.0)
     refresh = os.environ.get("EHSFMU_REFRESH_SCREENSHOT") == "1"

@@ -390,9 +390,10 @@ def _real_widgets(control: Control) -> list:
                                 className="log" if _is_log(control) else "linear"), className="slider"),
             html.Div(dcc.Checklist(id={"type": "tune", "key": key}, options=[{"label": "", "value": "tune"}],
                                    value=[]), className="tune-tick", title=f"tune {key} (Tune, below the plot)"),
-            html.Div([html.Span("tune within LOW:HIGH"),
+            html.Div([html.Span("tune within"),
                       dcc.Input(id={"type": "range", "key": key}, type="text", debounce=True,
-                                value=f"{tuned_low:.4g}:{tuned_high:.4g}")], className="range")]
+                                value=f"{tuned_low:.4g}:{tuned_high:.4g}", placeholder="LOW:HIGH")],
+                     className="range", title="the range Tune searches: LOW:HIGH")]
 
 
 def _other_widgets(control: Control) -> list:
@@ -462,6 +463,7 @@ body { font-family: sans-serif; margin: 0; }
 .control .refusal:empty { display: none; }
 .control .range { display: none; grid-column: 2 / span 3; gap: 0.5em; align-items: center; color: #555; }
 .control:has(.tune-tick input:checked) .range { display: flex; }
+.control .range span { white-space: nowrap; }
 .control .range .dash-input-container { width: 13em; }
 .group { margin: 0.6em 0 0.2em; padding-top: 0.3em; border-top: 1px dotted #bbb; font-style: italic; color: #444; }
 .slider .rc-slider, .slider .dash-slider-container { margin: 0; padding: 0; }
@@ -474,7 +476,8 @@ body { font-family: sans-serif; margin: 0; }
 .row .dash-input-container { width: 6.5em; flex: none; }
 .section { border-top: 1px solid #ddd; margin-top: 0.5em; padding-top: 0.5em; }
 .section button { margin-right: 0.5em; }
-#tune-line { margin-top: 0.3em; word-break: break-all; }
+.export .dash-input-container { width: 10em; margin-right: 0.5em; }
+#tune-line { margin-top: 0.3em; overflow-wrap: anywhere; }
 """
 
 
@@ -562,11 +565,11 @@ def _layout(packages: list[str], names: dict[str, str]):
                     html.Button("Run as CSV", id="export-csv"),
                     html.Button("Run as Parquet", id="export-parquet"),
                     html.Button("Parameters as SSV", id="export-ssv"),
-                    html.Label(" scenario name "), dcc.Input(id="export-name", type="text", value="tuned",
+                    html.Label("scenario name "), dcc.Input(id="export-name", type="text", value="tuned",
                                                              size="12"),
                     html.Button("Package with this set", id="export-ssp"),
                     html.Div(id="export-refusal", className="refusal"),
-                ], className="section"),
+                ], className="section export"),
             ], className="plots"),
         ], className="main"),
     ])

@@ -13,6 +13,8 @@ page does.
 """
 from __future__ import annotations
 
+from ..studies.tuning import DEFAULT_DRAWS as TUNE_DRAWS
+from ..studies.tuning import DEFAULT_TRIALS as TUNE_TRIALS
 from .page import _text, band_setting, parse_grid, session
 from .tuner import DEFAULT_DRAWS, DEFAULT_FRACTION, DEFAULT_STOP, DEFAULT_TRIALS, TuneRequest, TuningJob
 
@@ -28,9 +30,9 @@ HELP = ("Tick ☐ beside the Real parameters on the left to tune them, each with
         "its package lies beside this one) and N draws of ±P % on the plant's {perturbed}, at the page's step h, "
         "with no failure, no chattering and |Vin| within the valve's range. The values changed on the page stay "
         "fixed (--set). Small defaults for interactive use: "
-        f"{DEFAULT_DRAWS} draws (7 cases), {DEFAULT_STOP:g} s runs, {DEFAULT_TRIALS} trials, on every core; "
-        "about 10 s at h = 1e-3 s and 20 s at h = 1e-4 s on two cores (ehsfmu tune's own: 8 draws, the "
-        "package's 10 s, 300 trials).")
+        f"{DEFAULT_DRAWS} draws (7 cases with the realistic actuator's), {DEFAULT_STOP:g} s runs, "
+        f"{DEFAULT_TRIALS} trials (ehsfmu tune's: {TUNE_DRAWS} draws, the package's stop time, {TUNE_TRIALS} "
+        "trials); measured on two busy cores: 9 s at h = 1e-3 s, 20-35 s at h = 1e-4 s.")
 
 
 def _field(label: str, id_: str, value: str):

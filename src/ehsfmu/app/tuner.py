@@ -28,7 +28,6 @@ import tempfile
 import threading
 import time
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 __all__ = ["DEFAULT_DRAWS", "DEFAULT_TRIALS", "DEFAULT_STOP", "DEFAULT_FRACTION", "TuneRequest", "TuningJob",
            "run_request"]
