@@ -32,7 +32,7 @@ HELP = ("Tick ☐ beside the Real parameters on the left to tune them, each with
         "fixed (--set). Small defaults for interactive use: "
         f"{DEFAULT_DRAWS} draws (7 cases with the realistic actuator's), {DEFAULT_STOP:g} s runs, "
         f"{DEFAULT_TRIALS} trials (ehsfmu tune's: {TUNE_DRAWS} draws, the package's stop time, {TUNE_TRIALS} "
-        "trials); measured on two busy cores: 9 s at h = 1e-3 s, 20-35 s at h = 1e-4 s.")
+        "trials); measured on two busy cores: 6-9 s at h = 1e-3 s, 10-32 s at h = 1e-4 s.")
 
 
 def _field(label: str, id_: str, value: str):
