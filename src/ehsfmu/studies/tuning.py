@@ -46,6 +46,14 @@ one (:attr:`Evaluation.energy`): a feasible point scores its worst max :math:`|e
 saturating run the logarithm of its excess over the limit), so that the search still moves
 towards feasibility where nothing is feasible yet.
 
+**Screening.** With deferred updating the trial of member i replaces member i only if its energy is
+at most member i's. A trial is first run on the few cases that bind the best point so far (its two
+largest max :math:`|e|`, its two total variations nearest their limit); if it is already worse than
+its target there, it cannot enter the population and is not run on the other cases (its energy on
+the binding cases, a lower bound, is what the optimizer sees). Every point that enters the
+population is run on every case: the search, and the result, are those of running every case for
+every trial (tested), in about 0.6 of the runs.
+
 **Reported point.** The best values rounded to :data:`DIGITS` (6) significant digits, and run
 again at those digits (more digits if the rounding made the point infeasible), so that the printed
 worst case is what ``--set`` with the printed values gives, bit for bit.
@@ -347,6 +355,11 @@ def _guarded_run(args) -> dict:
         return _failed(f"{type(error).__name__}: {error}")
 
 
+def _over(value: float, limit: float) -> bool:
+    """``value`` above ``limit`` by more than rounding (a voltage clipped at the limit is within it)."""
+    return value > limit * (1.0 + 1e-12)
+
+
 @dataclass(frozen=True)
 class CaseResult:
     """The metrics of one case at one step, and whether they meet the constraints."""
@@ -364,9 +377,9 @@ class CaseResult:
         if self.status != "ok":
             return [f"fails ({self.error})"]
         found = []
-        if self.total_variation_vin > self.run.chatter_limit:
+        if _over(self.total_variation_vin, self.run.chatter_limit):
             found.append(f"chatters (TV(Vin) {self.total_variation_vin:.4g} V > {self.run.chatter_limit:.4g} V)")
-        if self.peak_vin > self.run.valve_limit * (1.0 + 1e-12):
+        if _over(self.peak_vin, self.run.valve_limit):
             found.append(f"exceeds the valve (peak |Vin| {self.peak_vin:.4g} V > {self.run.valve_limit:g} V)")
         return found
 
@@ -379,9 +392,8 @@ class CaseResult:
         """0 when feasible; :data:`FAILURE_VIOLATION` for a failure; else the log of each excess over its limit."""
         if self.status != "ok":
             return FAILURE_VIOLATION
-        return sum(math.log(value / limit) for value, limit in ((self.total_variation_vin, self.run.chatter_limit),
-                                                                 (self.peak_vin, self.run.valve_limit))
-                   if value > limit * (1.0 + 1e-12))
+        pairs = ((self.total_variation_vin, self.run.chatter_limit), (self.peak_vin, self.run.valve_limit))
+        return sum(math.log(value / limit) for value, limit in pairs if _over(value, limit))
 
 
 @dataclass(frozen=True)
