@@ -648,9 +648,9 @@ class _Search:
     search is the one without screening, at a fraction of the runs.
     """
 
-    def __init__(self, runs, bounds, fixed, window, runner, screen: bool = True):
+    def __init__(self, runs, bounds, fixed, window, runner, screen: bool = True, bar=None):
         self.runs, self.bounds, self.fixed, self.window, self.runner = runs, bounds, fixed, window, runner
-        self.screen, self.targets, self.best = screen, None, None
+        self.screen, self.bar, self.targets, self.best = screen, bar, None, None
         self.evaluations: dict = {}
         self.trials = 0
 
@@ -670,6 +670,8 @@ class _Search:
         energies = np.array([evaluation.energy for evaluation in self.evaluate(points, targets)])
         if self.targets is None:  # the initial population: the first trials face members at most this high
             self.targets = np.full(len(points), energies.max())
+        if self.bar is not None:
+            self.bar.update(len(points))
         return energies
 
     def evaluate(self, points: list[dict], targets=None) -> list[Evaluation]:
@@ -847,15 +849,14 @@ def tune(cases, bounds, steps=(None,), fixed: dict | None = None, seed: int = 0,
     _check_bounds(bounds, cases, fixed)
     runs = plan_runs(cases, steps, stop, window, fixed)
     popsize, generations = _population(trials, len(bounds))
-    total = (generations + 1) * max(5, popsize * len(bounds)) * len(runs) + len(runs)
-    bar = progress_bar(total, "tune", unit="run", stream=progress_stream)
-    with bar, Runner(workers, scheduler, bar) as runner:
-        search = _Search(runs, bounds, dict(fixed or {}), window, runner, screen)
-        solution = differential_evolution(search.energies, [bound.search_range for bound in bounds], rng=seed,
-                                          callback=search.observe,
-                                          popsize=popsize, maxiter=generations, strategy=STRATEGY,
-                                          mutation=MUTATION, recombination=RECOMBINATION, polish=False, vectorized=True,
-                                          updating="deferred", init="latinhypercube")
+    total = (generations + 1) * max(5, popsize * len(bounds))
+    with progress_bar(total, "tune", unit="trial", stream=progress_stream) as bar, \
+            Runner(workers, scheduler) as runner:
+        search = _Search(runs, bounds, dict(fixed or {}), window, runner, screen, bar)
+        solution = differential_evolution(
+            search.energies, [bound.search_range for bound in bounds], rng=seed, callback=search.observe,
+            popsize=popsize, maxiter=generations, strategy=STRATEGY, mutation=MUTATION, recombination=RECOMBINATION,
+            polish=False, vectorized=True, updating="deferred", init="latinhypercube")
         evaluation = _reported(search, search.point(solution.x))
     return TuningResult(evaluation, dict(fixed or {}), tuple(cases), tuple(dict.fromkeys(run.step for run in runs)),
                         tuple(bounds), search.trials, seed)
