@@ -16,7 +16,13 @@ from __future__ import annotations
 __all__ = ["TUNED_PI", "TUNED_PIOBC", "tuned_pi", "tuned_piobc"]
 
 #: ``{step [s]: {"controller.Kp": V/N, "controller.Ki": V/(N s)}}``, and the worst max |e| [N] tune printed.
-TUNED_PI = {}
+TUNED_PI = {
+    1e-4: {"controller.Kp": 0.208537, "controller.Ki": 61.4433, "worst": 0.847293},
+    2e-4: {"controller.Kp": 0.216477, "controller.Ki": 64.6032, "worst": 0.814017},
+    5e-4: {"controller.Kp": 0.259308, "controller.Ki": 69.1835, "worst": 0.761882},
+    1e-3: {"controller.Kp": 0.473951, "controller.Ki": 92.7646, "worst": 0.558861},
+    2e-3: {"controller.Kp": 0.932071, "controller.Ki": 95.0631, "worst": 0.485579},
+}
 
 #: The reconstructed PIOBC's backstepping gains tuned the same way, by step.
 TUNED_PIOBC = {}

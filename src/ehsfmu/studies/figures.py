@@ -41,9 +41,10 @@ from ..cosim.results import ColumnSink
 from .continuous_compiled import solve_closed_loop
 from .metrics import markdown_table, tracking_metrics
 from .pool import Failed, default_workers, prepared, run_tasks
+from .baselines import tuned_pi
 from .scenarios import scenario_parameters
 
-__all__ = ["write_figures", "figure_jobs", "run_jobs", "Job", "baseline_packages", "hf_packages", "BASELINES",
+__all__ = ["write_figures", "write_rate", "fair_packages", "RATE_DRAWS", "figure_jobs", "run_jobs", "Job", "baseline_packages", "hf_packages", "BASELINES",
            "SIGN_SWITCHING", "EPS_SWEEP", "GAMMA_SWEEP", "COMPENSATED", "CONTINUOUS_MAX_STEP", "HF_VARIANTS"]
 
 #: The values of eps of Fig. 7 and of Gamma of Figs. 8-9 (the paper does not give them).
@@ -251,10 +252,13 @@ def figure_jobs(ssp, step: float, stop: float) -> dict[str, Job]:
             jobs[f"{scenario} {kind}{name}"] = Job(kind, package, scenario, step, stop, dict(parameters or {}),
                                                    in_table)
 
+    fair = fair_packages(ssp, step)
     for scenario in ("fig3", "fig6"):
         both("", ssp, scenario)
         for name, package in baselines.items():
             both(f", {name}", package, scenario)
+        for name, (package, parameters) in fair.items():
+            jobs[f"{scenario} co-simulation, {name}"] = Job("co-simulation", package, scenario, step, stop, parameters)
     jobs["fig3 co-simulation, sign switching"] = Job("co-simulation", ssp, "fig3", step, stop, SIGN_SWITCHING)
     both("", ssp, "uncertain")
     for gamma in GAMMA_SWEEP[:-1]:
@@ -262,6 +266,10 @@ def figure_jobs(ssp, step: float, stop: float) -> dict[str, Job]:
     jobs["fig3 co-simulation, compensated"] = Job("co-simulation", ssp, "fig3", step, stop, COMPENSATED)
     jobs["uncertain co-simulation, compensated"] = Job("co-simulation", ssp, "uncertain", step, stop, COMPENSATED)
     jobs["saturated co-simulation (±10 V)"] = Job("co-simulation", ssp, "saturated", step, stop)
+    for name, (package, parameters) in fair.items():
+        hf = package.with_name(package.name.replace("EHSForceControl", "EHSForceControlHF", 1))
+        if hf.is_file():
+            jobs[f"fig3 co-simulation, HF plant, {name}"] = Job("co-simulation", hf, "fig3", step, stop, parameters)
     for name, package in hf_packages(ssp).items():
         jobs[f"fig3 co-simulation, HF plant, {name}"] = Job("co-simulation", package, "fig3", step, stop)
         if name == "HOSMC":
@@ -306,6 +314,24 @@ def run_jobs(jobs: dict[str, Job], workers: int | None = None, log=print, on_don
 
 def _metrics(run):
     return tracking_metrics(run["time"], run["r"], run["F"], run["Vin"])
+
+
+def fair_packages(ssp, step: float) -> dict[str, tuple[Path, dict]]:
+    """The rows that compare fairly at ``step``: the PI tuned at that step, and the sampled-data design.
+
+    By name, ``(package, parameters)``; the tuned PI only where :data:`ehsfmu.studies.baselines.TUNED_PI`
+    has the step, the sampled-data design where its package stands beside ``ssp``.
+    """
+    ssp = Path(ssp)
+    rows = {}
+    try:
+        rows["tuned PI (ehsfmu tune at this h)"] = (ssp.with_name(f"{ssp.stem}_PI.ssp"), tuned_pi(step))
+    except ValueError:
+        pass
+    sampled = ssp.with_name(f"{ssp.stem}_Sampled.ssp")
+    if sampled.is_file():
+        rows["sampled-data HOSMC (design 1)"] = (sampled, {})
+    return rows
 
 
 def baseline_packages(ssp) -> dict[str, Path]:
@@ -516,12 +542,42 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
     table = outdir / "metrics.md"
     header = (f"Metrics (co-simulation h = {step:g} s, Gauss-Seidel, {stop:g} s; continuous solve "
               "rtol 1e-8, largest step 1 ms, sampled every communication step). Rows name their controller "
-              "when it is not HOSMC (PIOBC: the reconstruction of the paper's baseline; PI: the industrial "
-              "loop, ±10 V); rows marked compensated use HOSMC's sampling_compensation.\n\n")
+              "when it is not HOSMC (PIOBC: the reconstruction of the paper's baseline with the paper's gains; "
+              "PI: the industrial loop, ±10 V, with its classical-rule gains Kp 0.136 V/N, Ki 0.671 V/(N s), "
+              "untuned; tuned PI: its gains tuned by ehsfmu tune at this step over the default cases, the fair "
+              "baseline; sampled-data HOSMC: design 1); rows marked compensated use HOSMC's "
+              "sampling_compensation.\n\n")
     table.write_text(header + markdown_table({name: _metrics(runs[name]) for name, job in jobs.items()
                                               if job.in_table and "failure" not in runs[name]}))
     written.append(table)
+    written += write_rate(outdir, ssp, workers, log)
     return written
+
+
+#: Perturbed plants per form and step in the figures' rate study (benchmarks/bench_sampled.py: 100).
+RATE_DRAWS = 4
+
+
+def write_rate(outdir, ssp, workers: int | None = None, log=print) -> list[Path]:
+    """``rate.png`` and ``rate.md`` (:mod:`ehsfmu.studies.rate`) on the native packages beside ``ssp``.
+
+    The pythonfmu packages give the same numbers (the editions are bit-identical) in about 50 times the
+    time: a pythonfmu folder's rate study runs on its ``native`` folder; without one it is left out, said.
+    """
+    from .rate import plot_rate, rate_study, rate_table
+
+    folder = Path(ssp).parent
+    if not (folder / "EHSForceControl_Sampled.ssp").is_file() or folder.name not in ("native", "fmi3"):
+        folder = folder / "native"
+    if not (folder / "EHSForceControl_Sampled.ssp").is_file():
+        log(f"  rate.png not written: no native packages in {folder}")
+        return []
+    log(f"rate study: {RATE_DRAWS} draws, 6 forms x 5 steps on {folder} ...")
+    points = rate_study(folder, draws=RATE_DRAWS, workers=workers or default_workers())
+    outdir = Path(outdir)
+    (outdir / "rate.md").write_text(rate_table(points, RATE_DRAWS))
+    plot_rate(points, outdir / "rate.png")
+    return [outdir / "rate.png", outdir / "rate.md"]
 
 
 def hf_packages(ssp) -> dict[str, Path]:
