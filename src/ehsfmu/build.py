@@ -21,7 +21,7 @@ from pathlib import Path
 
 from .cosim.ssp import pack_ssp
 from .fmi.crosscheck import write_cross_check
-from .fmi.native_edition import NativeBuildError, build_native_editions, find_compiler
+from .fmi.native_edition import build_native_editions, find_compiler
 from .fmi.pythonfmu_edition import FMU_SCRIPTS, build_fmu, compile_status_layer
 
 __all__ = ["build_all", "EDITIONS"]
@@ -71,11 +71,7 @@ def _build_native(fmu_dir: Path, built: list[Path]) -> list[str]:
         warnings.warn("no C compiler (cc, gcc or $CC): only the pythonfmu edition is built", stacklevel=3)
         return []
     folders = {2: fmu_dir / EDITIONS["native"], 3: fmu_dir / EDITIONS["fmi3"]}
-    try:
-        built += build_native_editions(folders)
-    except NativeBuildError as error:  # both editions share the host's objects: both fail
-        for version in folders:
-            warnings.warn(f"the native FMI {version}.0 edition did not build: {error}", stacklevel=3)
-        return []
-    editions = ["native", "fmi3"]
-    return editions
+    # with a compiler, a failed build is an error (NativeBuildError with the compiler's message), never
+    # a build that quietly leaves the native editions out
+    built += build_native_editions(folders)
+    return ["native", "fmi3"]

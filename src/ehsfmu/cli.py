@@ -617,6 +617,8 @@ def _show_fmu_warnings_as_lines(command: str) -> None:
 def main(argv=None) -> int:
     from .cosim.master import CoSimulationError, ParameterError
     from .cosim.ssp import SspError
+    from .cosim.stepper import CompileError
+    from .fmi.native_edition import NativeBuildError
 
     argv = _attach_negative_values(list(sys.argv[1:] if argv is None else argv))
     args = _build_parser().parse_args(argv)
@@ -629,7 +631,7 @@ def main(argv=None) -> int:
         print(f"ehsfmu {args.command}: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 2
     except (SspError, ParameterError, CoSimulationError, FileNotFoundError, ValueError, ImportError,
-            OSError) as error:
+            OSError, CompileError, NativeBuildError) as error:
         message = " ".join(str(error).split())
         print(f"ehsfmu {args.command}: error: {message}", file=sys.stderr)
         return 1
@@ -639,13 +641,11 @@ def main(argv=None) -> int:
 
 
 def run() -> None:
-    """Console entry point: :func:`main`, then an exit that skips the FMU binaries' teardown."""
-    from .cosim.master import exit_process, fmus_loaded
+    """Console entry point: :func:`main`, then the normal exit without the last garbage collection
+    (:func:`ehsfmu.cosim.instances.exit_process`, measurably faster than a plain exit after a run)."""
+    from .cosim.instances import exit_process
 
-    status = main()
-    if fmus_loaded():
-        exit_process(status)
-    sys.exit(status)
+    exit_process(main())
 
 
 if __name__ == "__main__":
