@@ -4,9 +4,10 @@ For each step of ehsfmu.studies.rate.STEPS, on the default cases of ``ehsfmu tun
 seeded ±20 % plants (fig3, fig6, uncertain, the draws on fig3, the realistic actuator on fig3 and
 fig6), and again on draws of another seed (plants neither design saw): the worst max |e| after 2 s
 of the sampled-data design (EHSForceControl_Sampled.ssp) and of the PI tuned at that step
-(ehsfmu.studies.baselines.TUNED_PI), on the ideal plant's cases and on the realistic actuator's, the
-ratio, and whether every case holds (no failure, no chatter, within ±10 V). At 1e-4 s also today's
-integral variant. Native packages; prints a Markdown table.
+(ehsfmu.studies.baselines.TUNED_PI), on the ideal plant's cases and on the realistic actuator's, and
+the PI again on the 13 cases it was tuned on (8 draws, seed 0: its best light, which the ratios use),
+and whether every case holds (no failure, no chatter, within ±10 V). At 1e-4 s also today's integral
+variant. Native packages; prints a Markdown table.
 
     python benchmarks/bench_sampled.py [--ssp-dir ssp/native] [--draws 100] [--seeds 0,1] [--workers 2]
 """
@@ -39,13 +40,15 @@ def main(argv=None) -> int:
     steps = [float(h) for h in args.steps.split(",")]
     print(f"{args.draws} draws per seed, seeds {args.seeds}; worst max |e| after 2 s [N], ideal / realistic; "
           "* = some case fails, chatters or leaves ±10 V\n")
-    print("| seed | h [s] | sampled-data | tuned PI | ratio ideal | ratio realistic | integral variant |")
-    print("|---:|---:|---:|---:|---:|---:|---:|")
+    print("| seed | h [s] | sampled-data | tuned PI | tuned PI, its 13 tuning cases | ratio ideal | ratio realistic "
+          "| integral variant |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
     started = time.perf_counter()
     for seed in (int(s) for s in args.seeds.split(",")):
         for step in steps:
             sampled = _point(forms["sampled-data"], args.ssp_dir, step, args.draws, seed, args.workers)
             pi = _point(forms["tuned PI"], args.ssp_dir, step, args.draws, seed, args.workers)
+            own = _point(forms["tuned PI"], args.ssp_dir, step, 8, 0, args.workers)
             variant = ""
             if step == steps[0]:
                 v = _point(forms["integral variant"], args.ssp_dir, step, args.draws, seed, args.workers)
@@ -54,8 +57,8 @@ def main(argv=None) -> int:
             def cell(p):
                 return f"{p.ideal:.3g} / {p.realistic:.3g}{'' if p.holds else ' *'}"
 
-            print(f"| {seed} | {step:g} | {cell(sampled)} | {cell(pi)} | 1/{pi.ideal / sampled.ideal:.3g} | "
-                  f"1/{pi.realistic / sampled.realistic:.3g} | {variant} |", flush=True)
+            print(f"| {seed} | {step:g} | {cell(sampled)} | {cell(pi)} | {cell(own)} | 1/{own.ideal / sampled.ideal:.3g} | "
+                  f"1/{own.realistic / sampled.realistic:.3g} | {variant} |", flush=True)
             for p in (sampled, pi):
                 if not p.holds:
                     print(f"  ({p.form} at {step:g} s: {p.why})", file=sys.stderr)
