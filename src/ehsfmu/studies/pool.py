@@ -1,8 +1,7 @@
 """Independent runs on local worker processes, with a progress bar: what sweeps and figures share.
 
-Workers are forked (``fork`` start method): they inherit the loaded package and end
-with ``os._exit``, which skips the FMU binaries' native teardown (see
-:func:`ehsfmu.cosim.instances.exit_process`). A run that raises is an outcome like any
+Workers are forked (``fork`` start method): they inherit the loaded package; the pool
+ends them (a forked worker's exit skips the parent's exit handlers). A run that raises is an outcome like any
 other (:class:`Failed`), so one bad run never ends a study; Ctrl-C cancels the pending
 runs, stops the workers and propagates after the finished outcomes were reported.
 """
@@ -15,7 +14,7 @@ from dataclasses import dataclass
 
 from .progress import progress_bar
 
-__all__ = ["Failed", "run_tasks", "fork_pool", "default_workers", "prepared", "release_prepared"]
+__all__ = ["Failed", "quietly", "run_tasks", "fork_pool", "default_workers", "prepared", "release_prepared"]
 
 
 @dataclass(frozen=True)
@@ -74,9 +73,21 @@ def fork_pool(workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
 
 
+def quietly(function, *args):
+    """``function(*args)`` without the FMUs' warnings: a study's runs at a step outside a form's range are
+    what the study asks for, and its tables say where each form holds."""
+    import warnings
+
+    from ..cosim.master import FmuWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FmuWarning)
+        return function(*args)
+
+
 def _guarded(function, args):
     try:
-        return function(*args)
+        return quietly(function, *args)
     except Exception as error:  # an outcome, not the end of the study
         return Failed(f"{type(error).__name__}: {error}")
 

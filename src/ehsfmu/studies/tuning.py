@@ -76,7 +76,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .pool import fork_pool, prepared
+from .pool import fork_pool, prepared, quietly
 
 __all__ = ["CHATTER_FACTOR", "DEFAULT_DRAWS", "DEFAULT_TRIALS", "SCENARIOS", "HF_SCENARIOS", "DRAW_SCENARIO",
            "TuningError", "Case", "Bound", "CaseRun", "CaseResult", "Evaluation", "TuningResult", "Runner",
@@ -350,7 +350,7 @@ def run_case(ssp, scenario: str, parameters: dict, step: float, stop: float, win
 
 def _guarded_run(args) -> dict:
     try:
-        return run_case(*args)
+        return quietly(run_case, *args)
     except Exception as error:  # an outcome, not the end of the tuning
         return _failed(f"{type(error).__name__}: {error}")
 
