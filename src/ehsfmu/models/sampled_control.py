@@ -105,11 +105,12 @@ from .plant import coupling_gains
 __all__ = ["VALIDATED_STEPS", "start_transient_rhs", "feedback_schedule", "implicit_gains", "implicit_reaching", "slow_gain",
            "feedforward", "held_feedback", "backward_derivatives", "SampledHOSMC", "controller_model", "step_warning"]
 
-#: Communication steps [s] over which each form was shown to hold (no failure, no chatter) on the
-#: nominal cases and the ±20 % draws (docs/sampled-data-control.md): by ``design``, and for
+#: Communication steps [s] over which each form was shown to hold (ehsfmu.studies.rate: it tracks, no
+#: failure, no chatter on the nominal cases, the ±20 % draws and the realistic actuator; the paper's
+#: law, whose start exceeds ±10 V, where it tracks the nominal scenarios): by ``design``, and for
 #: ``design = 0`` by ``disturbance_rejection``.
-VALIDATED_STEPS = {"sampled-data": (1e-4, 2e-3), "paper": (0.0, 1e-4), "integral": (0.0, 1e-4),
-                   "extended-state observer": (0.0, 1e-4)}
+VALIDATED_STEPS = {"sampled-data": (1e-4, 2e-3), "paper": (0.0, 1e-4), "integral": (0.0, 2e-4),
+                   "extended-state observer": (0.0, 2e-4)}
 
 
 def start_transient_rhs(t: float, deviation, pole: float) -> tuple[float, float, float]:

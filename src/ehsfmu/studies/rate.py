@@ -3,10 +3,11 @@ r"""Who wins where: every controller form against the communication step (``rate
 For each form of :data:`FORMS` and each step of :data:`STEPS`, the worst max :math:`|e|` after 2 s
 over the cases of ``ehsfmu tune`` (:func:`ehsfmu.studies.tuning.default_cases`: fig3, fig6,
 uncertain, the seeded ±20 % draws of the plant on fig3, and fig3 and fig6 on the realistic
-actuator), split into the ideal plant's cases and the realistic actuator's, with the constraints of
-the tuner: a form *holds* at a step when no case fails, none chatters (TV of Vin after 2 s at most
-1.5 times the reference's need, :func:`ehsfmu.studies.tuning.chatter_limit`) and none leaves the
-valve's ±10 V.
+actuator), split into the ideal plant's cases and the realistic actuator's. A form *holds* at a step
+when it tracks (worst max :math:`|e|` at most :data:`TRACKING_LIMIT`, 10 N, under 1 % of the
+references' peaks of 1300-1400 N) and meets the constraints of the tuner on every case: no failure,
+no chatter (TV of Vin after 2 s at most 1.5 times the reference's need,
+:func:`ehsfmu.studies.tuning.chatter_limit`), nothing beyond the valve's ±10 V.
 
 The forms: the paper's law (22) as the packages configure it, its two disturbance-rejecting variants
 with their output limited to ±10 V (:data:`ehsfmu.studies.robustness.VARIANT_SETTINGS`), the
@@ -24,10 +25,12 @@ from .baselines import tuned_pi
 from .robustness import VARIANT_SETTINGS
 from .tuning import default_cases, evaluate
 
-__all__ = ["STEPS", "FORMS", "Form", "RatePoint", "rate_study", "rate_table", "plot_rate"]
+__all__ = ["STEPS", "TRACKING_LIMIT", "FORMS", "Form", "RatePoint", "rate_study", "rate_table", "plot_rate"]
 
 #: The communication steps of the study [s]: the range importers call a controller at, and 0.1 ms.
 STEPS = (1e-4, 2e-4, 5e-4, 1e-3, 2e-3)
+#: The largest worst max |e| of a form that holds [N].
+TRACKING_LIMIT = 10.0
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,8 @@ class RatePoint:
         ideal = [r for r in evaluation.results if "HF" not in r.run.case.ssp.stem]
         realistic = [r for r in evaluation.results if "HF" in r.run.case.ssp.stem]
         broken = [f"{r.run.case.name}: {r.violations[0]}" for r in evaluation.results if r.violations]
+        broken += [f"{r.run.case.name}: does not track (max |e| {r.max_error:.4g} N > {TRACKING_LIMIT:g} N)"
+                   for r in evaluation.results if not r.violations and r.max_error > TRACKING_LIMIT]
         why = "" if not broken else f"{len(broken)} of {len(evaluation.results)} cases; " + broken[0]
         return RatePoint(form, step, worst(ideal), worst(realistic), not broken, why)
 
@@ -99,7 +104,8 @@ def rate_table(points: list[RatePoint], draws: int) -> str:
     forms = list(dict.fromkeys(p.form for p in points))
     by = {(p.form, p.step): p for p in points}
     lines = [f"Worst max |e| after 2 s [N], ideal plant (fig3, fig6, uncertain, {draws} ±20 % draws) / "
-             "realistic actuator (fig3, fig6); * = fails, chatters or leaves ±10 V on some case.", "",
+             "realistic actuator (fig3, fig6); * = fails, chatters, leaves ±10 V or does not track "
+             f"(max |e| > {TRACKING_LIMIT:g} N) on some case.", "",
              "| form | " + " | ".join(f"h = {h:g} s" for h in steps) + " |",
              "|---|" + "---:|" * len(steps)]
     for form in forms:
@@ -108,7 +114,8 @@ def rate_table(points: list[RatePoint], draws: int) -> str:
             p = by[(form, h)]
             cells.append(f"{_n(p.ideal)} / {_n(p.realistic)}{'' if p.holds else ' *'}")
         lines.append(f"| {form} | " + " | ".join(cells) + " |")
-    lines += ["", "Where each form holds (no failure, no chatter, within ±10 V on every case):", ""]
+    lines += ["", f"Where each form holds (tracks within {TRACKING_LIMIT:g} N, no failure, no chatter, within ±10 V "
+              "on every case):", ""]
     for form in forms:
         held = [h for h in steps if by[(form, h)].holds]
         lines.append(f"- {form}: " + (", ".join(f"{h:g}" for h in held) + " s" if held else "at none of these steps"))
@@ -124,7 +131,7 @@ def plot_rate(points: list[RatePoint], path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4), sharey=True)
     for ax, attribute, title in ((axes[0], "ideal", "ideal plant (nominal cases and ±20 % draws)"),
                                  (axes[1], "realistic", "realistic actuator (fig3, fig6)")):
         for form in dict.fromkeys(p.form for p in points):
@@ -137,11 +144,17 @@ def plot_rate(points: list[RatePoint], path) -> None:
                         markerfacecolor=line.get_color() if p.holds else "none")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        steps = sorted({p.step for p in points})
+        ax.set_xticks(steps)
+        ax.set_xticklabels([f"{h * 1e3:g} ms" for h in steps])
+        ax.minorticks_off()
         ax.set_xlabel("communication step h [s]")
         ax.set_title(title, fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("worst max |e| after 2 s [N]")
-    axes[1].legend(fontsize=8, loc="best")
-    fig.suptitle("Who wins where: hollow marks fail, chatter or leave ±10 V on some case (1e4 N: failed)", fontsize=10)
+    axes[1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.suptitle(f"Who wins where: filled marks hold (track within {TRACKING_LIMIT:g} N, no failure, no chatter, "
+                 "within ±10 V); hollow do not; 1e4 N: failed", fontsize=10)
+    fig.subplots_adjust(left=0.07, right=0.84, bottom=0.12, top=0.86, wspace=0.08)
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -196,7 +196,7 @@ typedef struct {
 int step_warning(double step, const ControllerParameters *p, char *warning, size_t size)
 {
     static const ValidatedSteps validated[4] = {{"sampled-data", 1e-4, 2e-3}, {"paper", 0.0, 1e-4},
-                                                {"integral", 0.0, 1e-4}, {"extended-state observer", 0.0, 1e-4}};
+                                                {"integral", 0.0, 2e-4}, {"extended-state observer", 0.0, 2e-4}};
     const ValidatedSteps *range = &validated[p->design == 1 ? 0 : 1 + p->disturbance_rejection];
     char a[32], b[32], c[32];
     if (range->low <= step * (1.0 + 1e-9) && step <= range->high * (1.0 + 1e-9)) return 0;
