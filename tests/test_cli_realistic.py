@@ -134,7 +134,8 @@ def test_the_realistic_actuator_figure_runs_the_variants_as_a_user_selects_them(
 
     jobs = figure_jobs(native / "EHSForceControl.ssp", step=1e-4, stop=3.0)
     names = [name for name in jobs if name.startswith("fig3 co-simulation, HF plant, ")]
-    assert [n.rsplit(", ", 1)[1] for n in names] == ["HOSMC", *HF_VARIANTS, "PIOBC", "PI"]
+    tuned, sampled = "tuned PI (ehsfmu tune at this h)", "sampled-data HOSMC (design 1)"
+    assert [n.rsplit(", ", 1)[1] for n in names] == ["HOSMC", *HF_VARIANTS, "PIOBC", "PI", tuned, sampled]
     errors = {}
     for name in names:
         job = jobs[name]
@@ -145,6 +146,8 @@ def test_the_realistic_actuator_figure_runs_the_variants_as_a_user_selects_them(
     assert set(HF_VARIANTS["HOSMC integral (1)"]) == {"controller.disturbance_rejection"}
     for variant in HF_VARIANTS:
         assert errors[variant] * 20.0 <= errors["PI"] <= errors["HOSMC"]
+    # the fair rows: the sampled-data design beats the PI tuned at this step, which beats the classical one
+    assert errors[sampled] < errors[tuned] < errors["PI"]
 
 
 def test_libcosim_reading_the_hf_package_itself_applies_the_valves_range(native):

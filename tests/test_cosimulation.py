@@ -282,7 +282,12 @@ def test_cli_figures_writes_every_figure_and_the_table(native_ssp, tmp_path):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
     table = (tmp_path / "metrics.md").read_text().splitlines()
     rows = [line for line in table if line.startswith("| ")][1:]
-    assert len(rows) == 27  # on the higher-fidelity plant: the paper's law, its two variants, PIOBC and PI
+    # 27, with on the higher-fidelity plant the paper's law, its two variants, PIOBC and PI; and 6 fair rows: the
+    # PI tuned at the step and the sampled-data design on fig3, fig6 and the higher-fidelity plant
+    assert len(rows) == 33
+    assert (tmp_path / "rate.png").read_bytes()[:4] == b"\x89PNG"
+    rate = (tmp_path / "rate.md").read_text()
+    assert "| sampled-data |" in rate and "| tuned PI |" in rate and "Where each form holds" in rate
     continuous = next(r for r in rows if r.startswith("| fig3 continuous"))
     cosim = next(r for r in rows if r.startswith("| fig3 co-simulation |"))
     assert float(continuous.split("|")[2]) < 1e-3 < float(cosim.split("|")[2])

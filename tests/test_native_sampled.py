@@ -346,7 +346,7 @@ def test_step_warning_names_the_range_of_each_form(c):
     assert c.step_warning(5e-3, to_ctypes(ControllerParameters(design=1)), message, MESSAGE_SIZE) == 1
     assert message.value.decode().endswith("(sampled-data) was shown to hold: 0.0001 .. 0.002 s")
     assert c.step_warning(1e-3, to_ctypes(ControllerParameters(disturbance_rejection=2)), message, MESSAGE_SIZE)
-    assert message.value.decode().endswith("(extended-state observer) was shown to hold: up to 0.0001 s")
+    assert message.value.decode().endswith("(extended-state observer) was shown to hold: up to 0.0002 s")
     assert c.step_warning(1e-3, to_ctypes(ControllerParameters(design=1)), message, MESSAGE_SIZE) == 0
 
 

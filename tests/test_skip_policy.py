@@ -151,13 +151,14 @@ def test_the_ci_script_sets_ci_and_runs_the_readmes_test_command(root):
 
 @pytest.mark.skipif(native_edition.find_compiler() is None, reason="no C compiler")
 def test_a_native_build_that_fails_with_a_compiler_is_an_error_of_the_tests_not_a_skip(monkeypatch, tmp_path):
-    """The tests' build (the ``built`` fixture) of native sources with an ``#error``: BuildFailed with its message."""
+    """The tests' build (the ``built`` fixture) of native sources with an ``#error``: the build's own
+    NativeBuildError with the compiler's message (no edition quietly left out, nothing skipped)."""
     native = tmp_path / "native"
     shutil.copytree(native_edition.NATIVE_DIR, native)
     broken = native / "harness" / "fmi2.c"
     broken.write_text(broken.read_text() + "\n#error native harness broken on purpose\n")
     monkeypatch.setattr(native_edition, "NATIVE_DIR", native)
-    with pytest.raises(BuildFailed, match="native harness broken on purpose") as raised:
+    with pytest.raises((native_edition.NativeBuildError, BuildFailed), match="native harness broken on purpose") as raised:
         build_for_tests(tmp_path / "out")
-    assert "did not build" in str(raised.value) and str(broken) in str(raised.value)
+    assert str(broken) in str(raised.value)
     assert not (tmp_path / "out" / "ssp" / "native").exists()

@@ -19,8 +19,8 @@ from ehsfmu.cosim.ssp import NS, SSP2_TYPES, SspError, pack_ssp, read_ssp
 pytestmark = pytest.mark.fmu
 
 SCHEMAS = Path(__file__).with_name("data") / "ssp2"
-PACKAGES = ("EHSForceControl", "EHSForceControl_PIOBC", "EHSForceControl_PI", "EHSForceControlHF",
-            "EHSForceControlHF_PIOBC", "EHSForceControlHF_PI")
+PACKAGES = ("EHSForceControl", "EHSForceControl_PIOBC", "EHSForceControl_PI", "EHSForceControl_Sampled",
+            "EHSForceControlHF", "EHSForceControlHF_PIOBC", "EHSForceControlHF_PI", "EHSForceControlHF_Sampled")
 SSP1_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 
 
@@ -58,7 +58,7 @@ def _connector_types(ssd):
 @pytest.mark.parametrize("package", PACKAGES)
 def test_the_fmi3_packages_are_ssp2_valid_against_its_schemas_with_their_fmus_types(fmi3, schemas, package):
     members = _members(fmi3 / f"{package}.ssp")
-    assert len(members) == 1 + 4 * 9  # the SSD; per scenario seven sets and the two HF controller sets
+    assert len(members) == 1 + 4 * 11  # the SSD; per scenario nine sets and the two HF controller sets
     for name, root in members.items():
         schema = schemas["Description" if name.endswith(".ssd") else "ParameterValues"]
         assert schema.validate(root), (name, str(schema.error_log))

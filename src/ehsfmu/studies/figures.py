@@ -266,16 +266,16 @@ def figure_jobs(ssp, step: float, stop: float) -> dict[str, Job]:
     jobs["fig3 co-simulation, compensated"] = Job("co-simulation", ssp, "fig3", step, stop, COMPENSATED)
     jobs["uncertain co-simulation, compensated"] = Job("co-simulation", ssp, "uncertain", step, stop, COMPENSATED)
     jobs["saturated co-simulation (±10 V)"] = Job("co-simulation", ssp, "saturated", step, stop)
-    for name, (package, parameters) in fair.items():
-        hf = package.with_name(package.name.replace("EHSForceControl", "EHSForceControlHF", 1))
-        if hf.is_file():
-            jobs[f"fig3 co-simulation, HF plant, {name}"] = Job("co-simulation", hf, "fig3", step, stop, parameters)
     for name, package in hf_packages(ssp).items():
         jobs[f"fig3 co-simulation, HF plant, {name}"] = Job("co-simulation", package, "fig3", step, stop)
         if name == "HOSMC":
             for variant, parameters in HF_VARIANTS.items():
                 jobs[f"fig3 co-simulation, HF plant, {variant}"] = Job("co-simulation", package, "fig3", step, stop,
                                                                        parameters)
+    for name, (package, parameters) in fair.items():
+        hf = package.with_name(package.name.replace("EHSForceControl", "EHSForceControlHF", 1))
+        if hf.is_file():
+            jobs[f"fig3 co-simulation, HF plant, {name}"] = Job("co-simulation", hf, "fig3", step, stop, parameters)
     for eps in EPS_SWEEP:
         if eps != 0.01:
             both(f", ε = {eps:g}", ssp, "uncertain", {"controller.eps": eps}, in_table=False)
@@ -550,7 +550,7 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
     table.write_text(header + markdown_table({name: _metrics(runs[name]) for name, job in jobs.items()
                                               if job.in_table and "failure" not in runs[name]}))
     written.append(table)
-    written += write_rate(outdir, ssp, workers, log)
+    written += write_rate(outdir, ssp, workers, log, stop)
     return written
 
 
@@ -558,8 +558,8 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
 RATE_DRAWS = 4
 
 
-def write_rate(outdir, ssp, workers: int | None = None, log=print) -> list[Path]:
-    """``rate.png`` and ``rate.md`` (:mod:`ehsfmu.studies.rate`) on the native packages beside ``ssp``.
+def write_rate(outdir, ssp, workers: int | None = None, log=print, stop: float = 10.0) -> list[Path]:
+    """``rate.png`` and ``rate.md`` (:mod:`ehsfmu.studies.rate`) on the native packages beside ``ssp``, runs of ``stop`` s.
 
     The pythonfmu packages give the same numbers (the editions are bit-identical) in about 50 times the
     time: a pythonfmu folder's rate study runs on its ``native`` folder; without one it is left out, said.
@@ -573,7 +573,7 @@ def write_rate(outdir, ssp, workers: int | None = None, log=print) -> list[Path]
         log(f"  rate.png not written: no native packages in {folder}")
         return []
     log(f"rate study: {RATE_DRAWS} draws, 6 forms x 5 steps on {folder} ...")
-    points = rate_study(folder, draws=RATE_DRAWS, workers=workers or default_workers())
+    points = rate_study(folder, draws=RATE_DRAWS, stop=stop, workers=workers or default_workers())
     outdir = Path(outdir)
     (outdir / "rate.md").write_text(rate_table(points, RATE_DRAWS))
     plot_rate(points, outdir / "rate.png")
