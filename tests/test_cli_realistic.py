@@ -146,8 +146,9 @@ def test_the_realistic_actuator_figure_runs_the_variants_as_a_user_selects_them(
     assert set(HF_VARIANTS["HOSMC integral (1)"]) == {"controller.disturbance_rejection"}
     for variant in HF_VARIANTS:
         assert errors[variant] * 20.0 <= errors["PI"] <= errors["HOSMC"]
-    # the fair rows: the sampled-data design beats the PI tuned at this step, which beats the classical one
-    assert errors[sampled] < errors[tuned] < errors["PI"]
+    # the fair rows: both beat the classical PI; on fig3 alone the PI tuned at 0.1 ms is as good as the
+    # sampled-data design on this plant (its worst is on fig6: docs/sampled-data-control.md)
+    assert max(errors[sampled], errors[tuned]) * 10.0 < errors["PI"]
 
 
 def test_libcosim_reading_the_hf_package_itself_applies_the_valves_range(native):
