@@ -48,7 +48,10 @@ def test_invalid_variant_parameters_are_rejected_by_name(field, value):
 def test_new_fields_come_after_max_step_so_the_value_references_stay():
     names = [v.name for v in INTERFACES["HOSMCController"].variables()]
     assert names[names.index("max_step") + 1:] == ["disturbance_rejection", "surface_damping", "integral_pole",
-                                                   "eso_pole", "disturbance_pole", "interpolate_measurement"]
+                                                   "eso_pole", "disturbance_pole", "interpolate_measurement",
+                                                   "design", "sampled_bandwidth", "reaching_ratio",
+                                                   "implicit_switching_gain", "reference_derivatives",
+                                                   "valve_bandwidth", "valve_damping"]
 
 
 # ---- the paper's law is unchanged ------------------------------------------------------------
@@ -452,19 +455,45 @@ def test_no_more_voltage_than_the_papers_law_on_the_nominal_plant(nominal, name)
     assert nominal[("fig3", name, False)]["peak_vin"] <= paper["peak_vin"]
 
 
+def test_the_baselines_are_the_pi_tuned_at_the_step_and_the_classical_rule_pi():
+    """The PI tuned at the study's step (the medians' reference) beside the classical-rule PI; PIOBC tuned
+    where it was tuned at that step; a step without a tuned PI is an error naming the tuned steps."""
+    from ehsfmu.studies.baselines import TUNED_PI, TUNED_PIOBC, tuned_pi, tuned_piobc
+    from ehsfmu.studies.robustness import contenders, summary
+
+    for step in TUNED_PI:
+        by = {c.name: c for c in contenders(step=step)}
+        assert (by["PI tuned"].kind, by["PI tuned"].overrides) == ("PI", tuned_pi(step))
+        assert (by["PI (classical rule)"].kind, by["PI (classical rule)"].overrides) == ("PI", {})
+        assert by["PIOBC (paper's gains)"].overrides == {}
+        assert ("PIOBC tuned" in by) == (step in TUNED_PIOBC)
+        if step in TUNED_PIOBC:
+            assert by["PIOBC tuned"].overrides == tuned_piobc(step)
+    with pytest.raises(ValueError, match="no PI gains tuned at h = 0.0003 s"):
+        contenders(step=3e-4)
+    rows = [{"controller": name, "draw": d, "status": "ok", "max_error": value * (d + 1)}
+            for d in range(3) for name, value in (("PI tuned", 2.0), ("PI (classical rule)", 6.0))]
+    table = {s["controller"]: s for s in summary(rows)}
+    assert table["PI tuned"]["median_over_reference"] == 1.0
+    assert table["PI (classical rule)"]["median_over_reference"] == 3.0
+
+
 @pytest.mark.fmu
 def test_monte_carlo_of_50_draws_meets_the_targets(native_ssp):
     """±20 % on ks, beta_e, m, c, K, A1, A2 of the plant, 50 draws, the same for all: every draw of both
-    variants within 2 N (the target: 99 %), median at most a tenth of PI's, no failure where PI ran."""
+    variants within 2 N (the target: 99 %), median at most a tenth of the classical-rule PI's and below the
+    tuned PI's, no failure where the tuned PI ran."""
     from ehsfmu.studies.robustness import Contender, contenders, monte_carlo, summary
 
-    entrants = [c for c in contenders() if c.name != "PIOBC"]
+    entrants = [c for c in contenders() if c.kind != "PIOBC"]
     rows = monte_carlo(native_ssp, draws=50, seed=1, workers=2, entrants=entrants)
     table = {s["controller"]: s for s in summary(rows)}
-    assert table["PI"]["failed"] == 0 and table["PI"]["draws"] == 50
+    for pi in ("PI tuned", "PI (classical rule)"):
+        assert table[pi]["failed"] == 0 and table[pi]["draws"] == 50
     for name in ("HOSMC integral", "HOSMC ESO"):
         assert table[name]["in_band"] >= 0.99, table[name]
-        assert table[name]["median"] <= 0.1 * table["PI"]["median"], table[name]
+        assert table[name]["median"] <= 0.1 * table["PI (classical rule)"]["median"], table[name]
+        assert table[name]["median_over_reference"] < 1.0, table[name]
         assert table[name]["failed_where_reference_ran"] == 0
     assert table["HOSMC"]["in_band"] < 0.5  # the paper's law does not reject the plant's errors
     assert isinstance(entrants[0], Contender)
@@ -475,6 +504,8 @@ def test_on_the_hf_plant_the_variants_beat_pi(native_ssp):
     from ehsfmu.studies.robustness import hf_comparison
 
     rows = {r["controller"]: r for r in hf_comparison(native_ssp, unlimited=False)}
-    assert all(rows[n]["status"] == "ok" for n in ("HOSMC integral", "HOSMC ESO", "PI"))
+    assert all(rows[n]["status"] == "ok" for n in ("HOSMC integral", "HOSMC ESO", "PI tuned", "PI (classical rule)"))
     assert rows["HOSMC integral"]["max_error"] <= 2.0  # the stretch target
-    assert rows["HOSMC ESO"]["max_error"] <= rows["PI"]["max_error"]
+    assert rows["HOSMC ESO"]["max_error"] <= rows["PI (classical rule)"]["max_error"]
+    for name in ("HOSMC integral", "HOSMC ESO"):
+        assert rows[name]["max_error"] <= rows["PI tuned"]["max_error"], rows[name]

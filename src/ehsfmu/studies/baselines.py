@@ -10,6 +10,17 @@ default, Kp 0.136 V/N, Ki 0.671 V/(N s)) stays as a labelled row. The values bel
 printed as its last line (the default cases: fig3, fig6, uncertain, 8 seeded ±20 % draws on fig3, the
 realistic actuator on fig3 and fig6; 10 s runs); ``benchmarks/bench_tune.py`` runs it again at every
 step and prints the same table (docs/tuning.md).
+
+The reconstructed PIOBC's backstepping gains and its two time units, over the same 13 cases, are what
+
+    ehsfmu tune ssp/native/EHSForceControl_PIOBC.ssp --param controller.k1=0.1:20 --param controller.k2=0.1:20 \
+        --param controller.k3=0.1:20 --param controller.control_time_unit=1e-3:1 \
+        --param controller.observer_time_unit=1e-4:1e-2 --set controller.saturate_output=true \
+        --step H --draws 8 --trials 120 --seed 0 --workers 2
+
+printed (docs/baselines.md). The output limit (±10 V, the PI's default) is part of the set: without it
+PIOBC leaves the valve's range on every case; with the paper's time units (1 ms, 0.06 s) held and only
+k1, k2, k3 tuned, no point was feasible at 1e-4 s (it chatters on the realistic actuator and the draws).
 """
 from __future__ import annotations
 
@@ -24,8 +35,26 @@ TUNED_PI = {
     2e-3: {"controller.Kp": 0.932071, "controller.Ki": 95.0631, "worst": 0.485579},
 }
 
-#: The reconstructed PIOBC's backstepping gains tuned the same way, by step.
-TUNED_PIOBC = {}
+#: The reconstructed PIOBC's backstepping gains k1, k2, k3 (scaled time) and time units [s] tuned the same way,
+#: with its output limited to ±10 V, by step, and the worst max |e| [N] tune printed.
+TUNED_PIOBC = {
+    1e-4: {"controller.saturate_output": True, "controller.k1": 1.87177, "controller.k2": 5.43289,
+           "controller.k3": 9.26033, "controller.control_time_unit": 0.00254949,
+           "controller.observer_time_unit": 0.00278808, "worst": 0.288933},
+    2e-4: {"controller.saturate_output": True, "controller.k1": 1.87177, "controller.k2": 5.43289,
+           "controller.k3": 9.26033, "controller.control_time_unit": 0.00254949,
+           "controller.observer_time_unit": 0.00278808, "worst": 0.293303},
+    5e-4: {"controller.saturate_output": True, "controller.k1": 3.61844, "controller.k2": 1.09541,
+           "controller.k3": 5.52824, "controller.control_time_unit": 0.0030391,
+           "controller.observer_time_unit": 0.00565512, "worst": 1.25704},
+    # 1e-3: infeasible at this step: "no point of 60 trials meets the constraints over 13 cases at h = 0.001 s;
+    # the least infeasible ... breaks them on 9 case runs: HF fig3 at h = 0.001 s chatters (TV(Vin) 35.4 V >
+    # 27.7 V); draw 0 at h = 0.001 s chatters (TV(Vin) 262.9 V > 26.24 V); draw 1 ... (2291 V > 32.76 V); and 6 more"
+    # 2e-3: feasible only by hardly acting (peak |Vin| 0.04-0.16 V on five draws): 1.3-8.1 kN on every case.
+    2e-3: {"controller.saturate_output": True, "controller.k1": 5.77696, "controller.k2": 0.495242,
+           "controller.k3": 0.130041, "controller.control_time_unit": 0.0858934,
+           "controller.observer_time_unit": 0.000661818, "worst": 8081.02},
+}
 
 
 def _at(table: dict, step: float, what: str) -> dict:

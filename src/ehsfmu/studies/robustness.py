@@ -10,8 +10,8 @@ nominal models. Every contender runs on the *same* draws, on the sweep's process
 scheduler (:func:`ehsfmu.studies.sweep.run_study`). A draw that fails (perturbing :math:`A_1, A_2`
 moves the chamber singularity) is a row with its error. Per contender (:func:`summary`): the share
 of draws with max |e| after 2 s within the band (2 N) and within 10 N, median, 99th percentile,
-worst, failures, failures where PI ran, and the median relative to PI's on the same draws; the
-histograms of max |e| (:func:`plot_histograms`).
+worst, failures, failures where the tuned PI ran, and the median relative to the tuned PI's on the same
+draws; the histograms of max |e| (:func:`plot_histograms`).
 
 **Higher-fidelity plant** (:func:`hf_comparison`): every contender on ``EHSForceControlHF*.ssp``
 (valve dynamics, orifice flows, supply pressure, leakage, friction, end stops), unchanged, plus
@@ -25,7 +25,10 @@ solver's, 18.46 V on Fig. 3, because that law tracks to 5e-5 N).
 
 The contenders (:func:`contenders`): HOSMC (the paper's law, the scenario as it is), each variant
 ``disturbance_rejection = k`` with :data:`VARIANT_SETTINGS` (the same in every study: the output
-limited to the valve's input range, ±Vmax = ±10 V, as the PI's default is), PI, PIOBC.
+limited to the valve's input range, ±Vmax = ±10 V, as the PI's default is), the PI tuned at the
+study's step (:func:`ehsfmu.studies.baselines.tuned_pi`, the reference of the medians), the PI with
+its classical-rule gains (the packages' default, untuned), PIOBC tuned at the study's step where it was
+(:data:`ehsfmu.studies.baselines.TUNED_PIOBC`) and PIOBC with the paper's gains.
 
 Command line: ``python -m ehsfmu.studies.robustness [options]`` (:func:`main`); writes
 ``robustness.md`` (the tables), ``robustness_mc.csv`` (one row per run), ``robustness_hf.csv``,
@@ -45,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cosim.master import exit_process
+from .baselines import TUNED_PIOBC, tuned_pi, tuned_piobc
 from .sweep import METRIC_COLUMNS, Study, build_study, run_one, run_study, write_rows
 
 __all__ = ["PERTURBED", "VARIANT_SETTINGS", "VARIANT_NAMES", "Contender", "contenders", "monte_carlo", "summary",
@@ -73,13 +77,18 @@ class Contender:
         return Path(ssp_dir) / f"EHSForceControl{'HF' if hf else ''}{SUFFIX[self.kind]}.ssp"
 
 
-def contenders(variants=(1, 2), baselines: bool = True) -> list[Contender]:
-    """HOSMC (the paper's law), the variants ``variants`` with :data:`VARIANT_SETTINGS`, PI and PIOBC."""
+def contenders(variants=(1, 2), baselines: bool = True, step: float = 1e-4) -> list[Contender]:
+    """HOSMC (the paper's law), the variants ``variants`` with :data:`VARIANT_SETTINGS`; with ``baselines``
+    the PI tuned at ``step`` (a ValueError if it was not tuned there), the classical-rule PI, PIOBC tuned at
+    ``step`` (if it was tuned there) and PIOBC with the paper's gains."""
     out = [Contender("HOSMC", "HOSMC")]
     out += [Contender(VARIANT_NAMES[k], "HOSMC", {"controller.disturbance_rejection": k, **VARIANT_SETTINGS})
             for k in variants]
     if baselines:
-        out += [Contender("PI", "PI"), Contender("PIOBC", "PIOBC")]
+        out += [Contender("PI tuned", "PI", tuned_pi(step)), Contender("PI (classical rule)", "PI")]
+        out += [Contender("PIOBC tuned", "PIOBC", tuned_piobc(step)) for h in TUNED_PIOBC
+                if abs(step - h) <= 1e-9 * h]
+        out += [Contender("PIOBC (paper's gains)", "PIOBC")]
     return out
 
 
@@ -129,9 +138,10 @@ def _finite(values):
     return values[np.isfinite(values)]
 
 
-def summary(rows: list[dict], band: float = 2.0, wide: float = 10.0, reference: str = "PI") -> list[dict]:
-    """Per controller: in-band shares, median, 99th percentile, worst, failures (and where the reference
-    ran), median over the reference's median on the same draws. A failed run counts as out of band."""
+def summary(rows: list[dict], band: float = 2.0, wide: float = 10.0, reference: str = "PI tuned") -> list[dict]:
+    """Per controller: in-band shares, median, 99th percentile, worst, failures (and where the reference,
+    by default the PI tuned at the study's step, ran), median over the reference's median on the same
+    draws. A failed run counts as out of band."""
     by = {}
     for row in rows:
         by.setdefault(row["controller"], {})[row["draw"]] = row
@@ -162,7 +172,7 @@ def hf_comparison(ssp_dir, scenario: str = "fig3", step: float | None = 1e-4, st
     if unlimited:
         entrants += [Contender(f"{c.name} (no output limit)", c.kind,
                                {**c.overrides, **{k: not v for k, v in VARIANT_SETTINGS.items()}})
-                     for c in entrants if c.overrides]
+                     for c in entrants if c.kind == "HOSMC" and c.overrides]
     rows = []
     for contender in entrants:
         outcome = run_one(str(contender.package(ssp_dir, hf=True)), scenario, contender.overrides, step, stop)
@@ -255,7 +265,8 @@ def report(mc_summary, hf_rows, nominal_rows, settings: dict) -> str:
     if mc_summary:
         lines += ["## Monte-Carlo: max |e| after 2 s", "",
                   "| controller | draws | ≤ 2 N | ≤ 10 N | median [N] | p99 [N] | worst [N] | failed "
-                  "| failed where PI ran | median / PI's |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                  "| failed where the tuned PI ran | median / tuned PI's |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for s in mc_summary:
             lines.append(f"| {s['controller']} | {s['draws']} | {100 * s['in_band']:.1f} % "
                          f"| {100 * s['within_wide']:.1f} % | {_g(s['median'])} | {_g(s['p99'])} | {_g(s['worst'])} "
@@ -294,7 +305,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("--perturb", type=float, default=20.0, help="half-width of the uniform draws in %% "
                                                                     "(default 20)")
     parser.add_argument("--scenario", default="fig3", help="scenario of the Monte-Carlo and HF runs (default fig3)")
-    parser.add_argument("--step", type=float, default=1e-4, help="communication step [s] (default 1e-4)")
+    parser.add_argument("--step", type=float, default=1e-4, help="communication step [s] (default 1e-4), one the "
+                                                                 "PI was tuned at (ehsfmu.studies.baselines)")
     parser.add_argument("--stop", type=float, default=None, help="stop time [s] (default: the SSD's, 10 s)")
     parser.add_argument("--variants", default="1,2", help="disturbance_rejection values to study (default 1,2)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
@@ -323,7 +335,7 @@ def run(args: argparse.Namespace) -> str:
     out.mkdir(parents=True, exist_ok=True)
     log = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     stream = None if args.quiet else sys.stderr
-    entrants = contenders(variants)
+    entrants = contenders(variants, step=args.step)
     mc_rows, mc_summary, hf_rows, nominal_rows = [], [], [], []
     if args.draws:
         mc_rows = monte_carlo(args.ssp_dir, args.draws, args.seed, args.perturb / 100.0, scenario=args.scenario,
@@ -341,7 +353,8 @@ def run(args: argparse.Namespace) -> str:
     text = report(mc_summary, hf_rows, nominal_rows,
                   {"packages": str(args.ssp_dir), "scenario": args.scenario, "h": f"{args.step:g} s",
                    "draws": args.draws, "seed": args.seed, "perturbation": f"±{args.perturb:g} %",
-                   "variants": ", ".join(f"disturbance_rejection = {v} with {VARIANT_SETTINGS}" for v in variants)})
+                   "variants": ", ".join(f"disturbance_rejection = {v} with {VARIANT_SETTINGS}" for v in variants),
+                   **{c.name: c.overrides for c in entrants if c.name.endswith("tuned")}})
     (out / "robustness.md").write_text(text)
     return text
 
