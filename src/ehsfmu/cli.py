@@ -112,8 +112,43 @@ def _add_workers(parser) -> None:
                         help="worker processes for the independent runs (default: one per core)")
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("ehsfmu")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+def _check_step_stop(args) -> None:
+    """A step longer than the run: one line (usage) before anything opens."""
+    stop = getattr(args, "stop", None)
+    for h in [getattr(args, "step", None), *(getattr(args, "steps", None) or [])]:
+        if h is not None and stop is not None and h > stop:
+            raise UsageError(f"--step {h:g} exceeds --stop {stop:g}: the run would have no step")
+
+
+def _refuse_connected(ssp, names, option: str = "--set") -> None:
+    """An input driven by a connection takes the connection's value at every step: setting it does nothing."""
+    from .cosim.ssp import SspError, read_ssp
+
+    try:
+        connections = read_ssp(ssp).connections
+    except (SspError, OSError, ValueError):
+        return  # the run's own opening reports a bad package
+    driven = {f"{c.end_element}.{c.end_connector}": f"{c.start_element}.{c.start_connector}" for c in connections}
+    for name in names:
+        if name in driven:
+            raise UsageError(f"{option} {name}: an input driven by the connection from {driven[name]}; "
+                             "its value comes from that output at every step")
+
+
 def _build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="ehsfmu", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="ehsfmu", description="Force control of an electrohydraulic actuator as FMI "
+                                                "co-simulation FMUs: build, simulate, compare, sweep, tune, "
+                                                "figures, robustness, convergence, app.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_run_commands(commands)
     _add_study_commands(commands)
@@ -178,6 +213,8 @@ def _add_study_commands(commands) -> None:
     where.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://host:8786")
     sweep.add_argument("--step", type=_positive, help="communication step [s] (default: the SSD's)")
     sweep.add_argument("--stop", type=_positive, help="stop time [s] (default: the SSD's)")
+    sweep.add_argument("--window", type=_positive, default=2.0,
+                       help="start of the steady window of each run's metrics [s] (default 2)")
     sweep.add_argument("--output", type=Path, required=True, help="results table (.csv, or .parquet with pyarrow)")
     sweep.add_argument("--plot", type=Path, help="PNG: heat map of a 2-D grid, or histograms of a Monte-Carlo study")
 
@@ -298,6 +335,10 @@ def _app(args) -> int:
     packages = args.ssps or sorted(EDITION_FOLDERS["native"].glob("*.ssp"))
     if not packages:
         raise SspError(f"no package in {EDITION_FOLDERS['native']} (build them with: python build_fmu.py)")
+    from .studies.comparison import check_package
+
+    for path in packages:
+        check_package(path)
     missing = [str(p) for p in packages if not p.is_file()]
     if missing:
         raise SspError(f"no such SSP file: {', '.join(missing)}")
@@ -321,7 +362,7 @@ def _convergence(args) -> int:
     from .studies.convergence import DEFAULT_STEPS, convergence_study, convergence_table, plot_convergence
 
     if args.workers < 1:
-        raise ValueError(f"--workers {args.workers}: allowed range >= 1")
+        raise UsageError(f"--workers {args.workers}: allowed range >= 1")
     check_package(args.ssp)
     # without --scenario the SSD's own bindings apply: name the scenario they bind (fig3 in the project's packages)
     name = args.scenario or read_ssp(args.ssp).scenario or "default"
@@ -373,6 +414,7 @@ def _check_simulate_arguments(args) -> None:
     from .studies.comparison import check_package
 
     check_package(args.ssp)
+    _refuse_connected(args.ssp, [name for name, _ in args.assignments])
     _check_file_name("--output", args.output, OUTPUT_SUFFIXES)
     _check_file_name("--plot", args.plot, PLOT_SUFFIXES)
     if args.output is not None and args.output.suffix.lower() == ".parquet":
@@ -381,6 +423,14 @@ def _check_simulate_arguments(args) -> None:
         if args.engine == "libcosim":
             raise UsageError(f"--output {args.output}: the libcosim engine writes CSV only")
         file_sink(args.output)
+
+
+def _divisor(grid) -> float:
+    """The largest output interval at most the asked one that divides the run (a whole number of steps)."""
+    every = min(grid.every, grid.n)
+    while grid.n % every:
+        every -= 1
+    return every * grid.h
 
 
 def _steady_samples(grid, window: float) -> int:
@@ -401,6 +451,10 @@ def _simulate(args) -> int:
     args.algorithm = args.algorithm or "gauss-seidel"
     with CoSimulation(args.ssp, args.scenario, _overrides(args)) as cosim:
         grid = cosim.grid(args.step, args.stop, output_interval=args.output_interval)
+        if grid.n % grid.every:
+            raise UsageError(f"--output-interval {args.output_interval:g} does not divide the run "
+                             f"({grid.n} steps of {grid.h:g} s, {grid.n * grid.h:g} s): the final state would "
+                             f"not be recorded; give a divisor of it, e.g. {_divisor(grid):g}")
         metrics = MetricsSink(window=args.window)
         sinks = [metrics] if metrics.applies(cosim.columns) else []
         writer = Decimated(file_sink(args.output), grid.every) if args.output is not None else None
@@ -514,6 +568,17 @@ def _compare(args) -> int:
     return 1 if failed else 0
 
 
+def _refuse_repeated(grid, perturbed, fixed) -> None:
+    """A parameter given twice in one sweep (two --grid, --grid and --set, --perturb and either): one would lose."""
+    seen = {}
+    for option, names in (("--set", list(fixed)), ("--grid", [n for n, _ in grid]),
+                          ("--perturb", [n for n, _ in perturbed])):
+        for name in names:
+            if name in seen:
+                raise UsageError(f"{name}: given by {seen[name]} and again by {option}; give each parameter once")
+            seen[name] = option
+
+
 def _sweep(args) -> int:
     from .cosim.master import ParameterError
     from .cosim.ssp import SspError
@@ -523,14 +588,21 @@ def _sweep(args) -> int:
     if not args.ssp.is_file():
         raise SspError(f"{args.ssp}: no such SSP file")
     if args.workers < 1:
-        raise ValueError(f"--workers {args.workers}: allowed range >= 1")
+        raise UsageError(f"--workers {args.workers}: allowed range >= 1")
     if args.monte_carlo < 0:
         raise ValueError(f"--monte-carlo {args.monte_carlo}: allowed range >= 0")
+    if args.stop is not None and args.stop <= args.window:
+        raise UsageError(f"--stop {args.stop:g} must be after the window start {args.window:g} s "
+                         "(move it with --window T0)")
     try:  # every name and value checked against the package before any run: a usage error
         grid = [parse_grid(text) for text in args.grid]
+        perturbed = [parse_perturbation(text) for text in args.perturb]
+        _refuse_repeated(grid, perturbed, dict(args.assignments))
+        _refuse_connected(args.ssp, list(dict(args.assignments)))
+        _refuse_connected(args.ssp, [n for n, _ in grid], "--grid")
         study = build_study(args.ssp, args.scenario, grid, args.monte_carlo,
-                            [parse_perturbation(text) for text in args.perturb], args.seed, args.step, args.stop,
-                            fixed=_overrides(args))
+                            perturbed, args.seed, args.step, args.stop,
+                            fixed=_overrides(args), window=args.window)
     except (ParameterError, ValueError) as error:
         print(f"ehsfmu sweep: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 2
@@ -548,7 +620,7 @@ def _sweep(args) -> int:
         release_prepared()
     write_rows(rows, args.output)
     failed = sum(r["status"] != "ok" for r in rows)
-    print(f"{len(rows)} runs, {failed} failed: {args.output}")
+    print(f"{len(rows)} run{'' if len(rows) == 1 else 's'}, {failed} failed: {args.output}")
     if args.plot is not None:
         plot_study(rows, study, args.plot, [name for name, _ in grid], args.monte_carlo)
         print(args.plot)
@@ -563,6 +635,8 @@ def _figures(args) -> int:
     from .studies.figures import write_figures
     from .cosim.ssp import SspError
 
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: allowed range >= 1")
     ssp = args.ssp or EDITION_FOLDERS[args.edition] / DEFAULT_SSP.name
     if ssp.is_dir():
         from .studies.comparison import check_package
@@ -570,12 +644,18 @@ def _figures(args) -> int:
         check_package(ssp)
     if not ssp.is_file():
         raise SspError(f"{ssp}: no such SSP package (build it with: python build_fmu.py)")
-    if args.workers < 1:
-        raise ValueError(f"--workers {args.workers}: allowed range >= 1")
-    for path in write_figures(args.outdir, ssp, step=args.step, stop=args.stop, workers=args.workers,
-                              log=lambda m: print(m, file=sys.stderr)):
-        print(path)
+    try:
+        for path in write_figures(args.outdir, ssp, step=args.step, stop=args.stop, workers=args.workers,
+                                  log=lambda m: print(m, file=sys.stderr)):
+            print(path)
+    except RuntimeError as error:
+        raise _FiguresFailed(f"{' '.join(str(error).split())} (the figures before it are in {args.outdir})") \
+            from None
     return 0
+
+
+class _FiguresFailed(Exception):
+    """A figure's run failed: one line, exit status 1."""
 
 
 def _robustness(args) -> int:
@@ -624,6 +704,7 @@ def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
     _show_fmu_warnings_as_lines(args.command)
     try:
+        _check_step_stop(args)
         return {"build": _build, "simulate": _simulate, "compare": _compare, "sweep": _sweep, "tune": _tune,
                 "figures": _figures, "convergence": _convergence, "robustness": _robustness,
                 "app": _app}[args.command](args)
@@ -631,7 +712,7 @@ def main(argv=None) -> int:
         print(f"ehsfmu {args.command}: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 2
     except (SspError, ParameterError, CoSimulationError, FileNotFoundError, ValueError, ImportError,
-            OSError, CompileError, NativeBuildError) as error:
+            OSError, CompileError, NativeBuildError, _FiguresFailed) as error:
         message = " ".join(str(error).split())
         print(f"ehsfmu {args.command}: error: {message}", file=sys.stderr)
         return 1

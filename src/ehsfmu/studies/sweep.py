@@ -63,6 +63,7 @@ class Study:
     stop: float | None = None
     parameters: list[str] = field(default_factory=list)
     fixed: dict = field(default_factory=dict)
+    window: float = 2.0
 
 
 def _number(text: str, what: str) -> float:
@@ -106,6 +107,9 @@ def parse_perturbation(text: str) -> tuple[str, float]:
         raise ValueError(f"--perturb {text!r}: expected component.param=20%")
     fraction = _number(value[:-1], f"--perturb {name}") / 100.0 if value.endswith("%") else \
         _number(value, f"--perturb {name}")
+    if not value.endswith("%") and 1.0 <= fraction < 100.0:
+        raise ValueError(f"--perturb {name}={value}: no %, so read as a fraction of the nominal value "
+                         f"(allowed 0 < p < 1); write {name}={value}% for {value} %")
     if not 0.0 < fraction < 1.0:
         raise ValueError(f"--perturb {name}={value}: allowed range 0 < p < 100 %")
     return name, fraction
@@ -138,7 +142,7 @@ def _nominal_values(system, names) -> dict[str, float]:
 
 
 def build_study(ssp, scenario=None, grid=(), monte_carlo: int = 0, perturbations=(), seed: int = 0,
-                step=None, stop=None, fixed: dict | None = None) -> Study:
+                step=None, stop=None, fixed: dict | None = None, window: float = 2.0) -> Study:
     """The runs of a grid (``[(name, values)]``) times ``monte_carlo`` perturbed samples.
 
     Every name and value (grid, perturbed, ``fixed``) is checked against the package first, and the
@@ -168,10 +172,11 @@ def build_study(ssp, scenario=None, grid=(), monte_carlo: int = 0, perturbations
     else:
         runs = points
     shown = [name for name in fixed if name not in names] + names + [name for name, _ in perturbations]
-    return Study(Path(ssp), scenario, runs, step, stop, shown, fixed)
+    return Study(Path(ssp), scenario, runs, step, stop, shown, fixed, window)
 
 
-def run_one(ssp: str, scenario, overrides: dict, step, stop, package: bytes | None = None) -> dict:
+def run_one(ssp: str, scenario, overrides: dict, step, stop, package: bytes | None = None,
+            window: float = 2.0) -> dict:
     """Co-simulate one run on this process's prepared package; its metrics and status (never raises for a failed run)."""
     from ..cosim.master import CoSimulationError, ParameterError
     from ..cosim.results import ColumnSink
@@ -185,7 +190,7 @@ def run_one(ssp: str, scenario, overrides: dict, step, stop, package: bytes | No
         signals = ColumnSink(("time", "reference.F_ref", "plant.F", "controller.Vin"), grid.recorded)
         # the run records its first and last rows only; the four signals of the metrics come whole from the sink
         system.run(parameters=dict(overrides), step=step, stop=stop, output_interval=grid.n * grid.h, sinks=[signals])
-        metrics = tracking_metrics(*signals.values)
+        metrics = tracking_metrics(*signals.values, window=window)
         if not math.isfinite(metrics.max_error):
             return {**{c: math.nan for c in METRIC_COLUMNS}, "status": "failed", "error": "non-finite force"}
         return {**{c: getattr(metrics, c) for c in METRIC_COLUMNS}, "status": "ok", "error": ""}
@@ -226,7 +231,8 @@ def run_study(study: Study, workers: int = 1, scheduler: str | None = None, on_r
         with progress_bar(len(study.runs), "sweep", unit="run", stream=progress_stream) as bar:
             _run_on_dask(study, scheduler, lambda index, outcome: (finish(index, outcome), bar.update(1)))
     else:
-        run_tasks([(run_one, (str(study.ssp), study.scenario, _parameters_of(study, i), study.step, study.stop))
+        run_tasks([(run_one, (str(study.ssp), study.scenario, _parameters_of(study, i), study.step, study.stop,
+                              None, study.window))
                    for i in range(len(study.runs))], workers, on_done=finish, description="sweep",
                   stream=progress_stream)
     return [rows[i] for i in sorted(rows)]
@@ -240,7 +246,7 @@ def _run_on_dask(study: Study, scheduler, finish) -> None:
     try:
         shared = client.scatter(package, broadcast=True)
         futures = {client.submit(run_one, study.ssp.name, study.scenario, _parameters_of(study, i), study.step,
-                                 study.stop, shared, pure=False, key=f"ehsfmu-run-{i}-{os.getpid()}"): i
+                                 study.stop, shared, study.window, pure=False, key=f"ehsfmu-run-{i}-{os.getpid()}"): i
                    for i in range(len(study.runs))}
         try:
             for future in as_completed(futures):

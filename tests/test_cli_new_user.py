@@ -1,0 +1,134 @@
+"""What a new user met on the command line: each a usage error of one line, or the run the user meant."""
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import pytest
+
+
+def _cli(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "ehsfmu.cli", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def _one_error_line(run, status, command):
+    assert run.returncode == status, run.stdout + run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in run.stderr, run.stderr
+    assert lines[0].startswith(f"ehsfmu {command}: error: "), lines[0]
+    return lines[0]
+
+
+# --- no package needed ----------------------------------------------------------------------------
+
+def test_help_has_no_rst_markup_and_lists_app():
+    run = _cli("--help")
+    assert run.returncode == 0, run.stderr
+    assert "``" not in run.stdout
+    assert "app" in run.stdout.split("positional arguments")[0]
+
+
+def test_version_is_the_installed_distributions():
+    from importlib.metadata import version
+
+    run = _cli("--version")
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == f"ehsfmu {version('ehsfmu')}"
+
+
+@pytest.mark.parametrize("command", [("figures",), ("convergence", "x.ssp")])
+def test_workers_zero_is_a_usage_error(command, tmp_path):
+    line = _one_error_line(_cli(*command, "--workers", 0, "--outdir", tmp_path), 2, command[0])
+    assert "--workers 0: allowed range >= 1" in line
+
+
+@pytest.mark.parametrize("command", ["simulate", "sweep", "compare"])
+def test_a_step_longer_than_the_run_is_refused(command, tmp_path):
+    extra = ("--output", tmp_path / "x.csv") if command == "sweep" else ()
+    line = _one_error_line(_cli(command, tmp_path / "x.ssp", "--step", 1, "--stop", 0.5, *extra), 2, command)
+    assert "--step 1 exceeds --stop 0.5" in line
+
+
+def test_tune_step_longer_than_the_run_is_refused(tmp_path):
+    line = _one_error_line(_cli("tune", tmp_path / "x.ssp", "--param", "controller.eps=0.01:0.1", "--step", 1,
+                                "--stop", 0.5), 2, "tune")
+    assert "--step 1 exceeds --stop 0.5" in line
+
+
+# --- with the native package ----------------------------------------------------------------------
+
+@pytest.mark.fmu
+def test_sweep_workers_zero_is_a_usage_error(native_ssp, tmp_path):
+    line = _one_error_line(_cli("sweep", native_ssp, "--grid", "controller.eps=0.01", "--workers", 0,
+                                "--output", tmp_path / "x.csv"), 2, "sweep")
+    assert "--workers 0" in line
+
+
+@pytest.mark.fmu
+def test_perturbation_without_percent_says_the_percent_is_missing(native_ssp, tmp_path):
+    line = _one_error_line(_cli("sweep", native_ssp, "--monte-carlo", 2, "--perturb", "plant.ks=20",
+                                "--output", tmp_path / "x.csv"), 2, "sweep")
+    assert "plant.ks=20%" in line and "allowed range 0 < p < 100 %" not in line
+
+
+@pytest.mark.fmu
+def test_app_on_a_folder_says_it_is_a_folder(native_ssp):
+    line = _one_error_line(_cli("app", native_ssp.parent), 1, "app")
+    assert "is a folder" in line and native_ssp.name in line
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("given", [("--grid", "controller.eps=0.01,0.02", "--grid", "controller.eps=0.03"),
+                                   ("--set", "controller.eps=0.01", "--grid", "controller.eps=0.03"),
+                                   ("--grid", "plant.ks=1e9", "--monte-carlo", 2, "--perturb", "plant.ks=10%")])
+def test_sweep_refuses_a_parameter_given_twice(native_ssp, tmp_path, given):
+    out = tmp_path / "x.csv"
+    line = _one_error_line(_cli("sweep", native_ssp, *given, "--stop", 3, "--output", out), 2, "sweep")
+    assert "give each parameter once" in line
+    assert not out.exists()
+
+
+@pytest.mark.fmu
+def test_sweep_window_gives_metrics_of_a_short_run_and_one_run_is_singular(native_ssp, tmp_path):
+    out = tmp_path / "x.csv"
+    run = _cli("sweep", native_ssp, "--grid", "controller.eps=0.01", "--stop", 1.5, "--window", 1,
+               "--workers", 1, "--output", out)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.startswith("1 run, 0 failed: "), run.stdout
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 1 and rows[0]["status"] == "ok" and float(rows[0]["max_error"]) > 0
+
+
+@pytest.mark.fmu
+def test_sweep_stop_inside_the_window_is_a_usage_error(native_ssp, tmp_path):
+    line = _one_error_line(_cli("sweep", native_ssp, "--grid", "controller.eps=0.01", "--stop", 1.5,
+                                "--output", tmp_path / "x.csv"), 2, "sweep")
+    assert "--window" in line
+
+
+@pytest.mark.fmu
+def test_output_interval_that_does_not_divide_the_run_is_refused(native_ssp, tmp_path):
+    out = tmp_path / "x.csv"
+    line = _one_error_line(_cli("simulate", native_ssp, "--stop", 1, "--output-interval", 5, "--output", out),
+                           2, "simulate")
+    assert "--output-interval 5 does not divide the run" in line and "e.g. 1" in line
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("command", ["simulate", "sweep"])
+def test_setting_an_input_driven_by_a_connection_is_refused(native_ssp, tmp_path, command):
+    extra = ("--output", tmp_path / "x.csv") if command == "sweep" else ()
+    line = _one_error_line(_cli(command, native_ssp, "--set", "controller.F_meas=3", "--stop", 3, *extra),
+                           2, command)
+    assert "controller.F_meas" in line and "plant.F" in line
+
+
+@pytest.mark.fmu
+def test_figures_whose_runs_cannot_give_metrics_end_in_one_line(native_ssp, tmp_path):
+    run = _cli("figures", "--ssp", native_ssp, "--stop", 1, "--outdir", tmp_path, "--workers", 2, timeout=900)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "Traceback" not in run.stderr, run.stderr
+    last = run.stderr.strip().splitlines()[-1]  # the lines before it are the progress log
+    assert last.startswith("ehsfmu figures: error: ") and "failed" in last, last
