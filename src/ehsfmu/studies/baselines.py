@@ -50,7 +50,7 @@ TUNED_PIOBC = {
     # 1e-3: infeasible at this step: "no point of 60 trials meets the constraints over 13 cases at h = 0.001 s;
     # the least infeasible ... breaks them on 9 case runs: HF fig3 at h = 0.001 s chatters (TV(Vin) 35.4 V >
     # 27.7 V); draw 0 at h = 0.001 s chatters (TV(Vin) 262.9 V > 26.24 V); draw 1 ... (2291 V > 32.76 V); and 6 more"
-    # 2e-3: feasible only by hardly acting (peak |Vin| 0.04-0.16 V on five draws): 1.3-8.1 kN on every case.
+    # 2e-3: feasible only by hardly acting (peak |Vin| 0.035-0.165 V on five draws): 1.3-8.1 kN on every case.
     2e-3: {"controller.saturate_output": True, "controller.k1": 5.77696, "controller.k2": 0.495242,
            "controller.k3": 0.130041, "controller.control_time_unit": 0.0858934,
            "controller.observer_time_unit": 0.000661818, "worst": 8081.02},
