@@ -5,7 +5,7 @@ cases; the PI with its classical-rule gains (:func:`ehsfmu.models.pi_control.pi_
 default, Kp 0.136 V/N, Ki 0.671 V/(N s)) stays as a labelled row. The values below are what
 
     ehsfmu tune ssp/native/EHSForceControl_PI.ssp --param controller.Kp=0.01:3 --param controller.Ki=1:300 \\
-        --step H --seed 0 --workers 2
+        --step H --draws 8 --seed 0 --workers 2
 
 printed as its last line (the default cases: fig3, fig6, uncertain, 8 seeded ±20 % draws on fig3, the
 realistic actuator on fig3 and fig6; 10 s runs); ``benchmarks/bench_tune.py`` runs it again at every
