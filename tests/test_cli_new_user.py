@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import re
 import subprocess
 import sys
 
@@ -126,9 +127,46 @@ def test_setting_an_input_driven_by_a_connection_is_refused(native_ssp, tmp_path
 
 
 @pytest.mark.fmu
-def test_figures_whose_runs_cannot_give_metrics_end_in_one_line(native_ssp, tmp_path):
+def test_figures_whose_runs_cannot_give_metrics_end_in_one_line_and_write_the_others(native_ssp, tmp_path):
     run = _cli("figures", "--ssp", native_ssp, "--stop", 1, "--outdir", tmp_path, "--workers", 2, timeout=900)
     assert run.returncode == 1, run.stdout + run.stderr
     assert "Traceback" not in run.stderr, run.stderr
     last = run.stderr.strip().splitlines()[-1]  # the lines before it are the progress log
-    assert last.startswith("ehsfmu figures: error: ") and "failed" in last, last
+    # the rate study too where its packages are beside the package (its runs need the window as well)
+    assert re.match(r"ehsfmu figures: error: \d not written \(switching, metrics\.md(, rate)?\); ", last), last
+    assert "before the metrics window starts at 2 s" in last
+    written = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert "fig3_response.png" in written and len(written) >= 10, written
+    assert not (tmp_path / "metrics.md").exists()
+
+
+@pytest.mark.fmu
+def test_figures_name_the_plant_failure_behind_a_figure_that_cannot_be_made(native_ssp, tmp_path):
+    run = _cli("figures", "--ssp", native_ssp, "--step", 1e-3, "--stop", 2.5, "--outdir", tmp_path,
+               "--workers", 2, timeout=900)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "Traceback" not in run.stderr, run.stderr
+    last = run.stderr.strip().splitlines()[-1]
+    assert last.startswith("ehsfmu figures: error: 1 not written (switching)"), last
+    assert "the run failed at t = 1.702 s" in last and "plant failed in doStep" in last
+    assert (tmp_path / "metrics.md").is_file()
+
+
+def test_monte_carlo_histogram_says_how_many_runs_never_get_within_one_percent(tmp_path, monkeypatch):
+    import math
+    from pathlib import Path
+
+    import matplotlib.axes
+
+    from ehsfmu.studies.sweep import Study, plot_study
+
+    titles = []
+    shown = matplotlib.axes.Axes.set_title
+    monkeypatch.setattr(matplotlib.axes.Axes, "set_title",
+                        lambda self, text, *a, **k: (titles.append(text), shown(self, text, *a, **k))[1])
+    rows = [{"run": i, "status": "ok", "error": "", "max_error": 1.0 + i, "rms_error": 0.5,
+             "time_into_1pct": math.nan if i < 3 else 0.1 * i, "peak_vin": 5.0, "total_variation_vin": 1.0}
+            for i in range(10)]
+    plot_study(rows, Study(Path("x.ssp"), None, [{}] * 10), tmp_path / "mc.png", monte_carlo=10)
+    assert titles == ["3 of 10 runs left out: never within ±1 %"]
+    assert (tmp_path / "mc.png").is_file()

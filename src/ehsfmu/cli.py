@@ -644,13 +644,18 @@ def _figures(args) -> int:
         check_package(ssp)
     if not ssp.is_file():
         raise SspError(f"{ssp}: no such SSP package (build it with: python build_fmu.py)")
+    failures = []
     try:
         for path in write_figures(args.outdir, ssp, step=args.step, stop=args.stop, workers=args.workers,
-                                  log=lambda m: print(m, file=sys.stderr)):
+                                  log=lambda m: print(m, file=sys.stderr), failures=failures):
             print(path)
-    except RuntimeError as error:
-        raise _FiguresFailed(f"{' '.join(str(error).split())} (the figures before it are in {args.outdir})") \
-            from None
+    except RuntimeError as error:  # a run that failed other than by an FMU failure: no figure drawn
+        raise _FiguresFailed(" ".join(str(error).split())) from None
+    if failures:
+        name, cause = failures[0]
+        names = ", ".join(n for n, _ in failures)
+        raise _FiguresFailed(f"{len(failures)} not written ({names}); the others are in {args.outdir}; "
+                             f"{name}: {' '.join(cause.split())}")
     return 0
 
 

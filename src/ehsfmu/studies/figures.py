@@ -313,6 +313,8 @@ def run_jobs(jobs: dict[str, Job], workers: int | None = None, log=print, on_don
 
 
 def _metrics(run):
+    if "failure" in run:  # its rows end at the failure: say why, not only where they end
+        raise ValueError(f"the run failed at t = {run['failure_time']:g} s: {run['failure']}")
     return tracking_metrics(run["time"], run["r"], run["F"], run["Vin"])
 
 
@@ -496,8 +498,12 @@ def _draw(name: str) -> Path:
     return globals()[name](_Shared.drawing)
 
 
-def draw_figures(drawing: _Drawing, workers: int | None = None) -> list[Path]:
-    """Draw every figure of :data:`FIGURES` on ``workers`` forked processes (they share ``drawing``)."""
+def draw_figures(drawing: _Drawing, workers: int | None = None, failures: list | None = None) -> list[Path]:
+    """Draw every figure of :data:`FIGURES` on ``workers`` forked processes (they share ``drawing``).
+
+    A figure that fails raises RuntimeError; with a ``failures`` list, it is appended there as
+    ``(name, error)`` instead and the others are still drawn.
+    """
     _pyplot()  # imported once, before the workers are forked
     _Shared.drawing = drawing
     order = sorted(FIGURES, key=_LONGEST_FIRST.index)
@@ -506,17 +512,21 @@ def draw_figures(drawing: _Drawing, workers: int | None = None) -> list[Path]:
     finally:
         _Shared.drawing = None
     failed = [(n, outcomes[n]) for n in FIGURES if isinstance(outcomes[n], Failed)]
-    if failed:
+    if failed and failures is None:
         name, outcome = failed[0]
         raise RuntimeError(f"figure {name.lstrip('_')!r} failed: {outcome.error}")
-    return [outcomes[name] for name in FIGURES]
+    failures = [] if failures is None else failures
+    failures += [(name.lstrip("_"), outcome.error) for name, outcome in failed]
+    return [outcomes[name] for name in FIGURES if not isinstance(outcomes[name], Failed)]
 
 
 def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print,
-                  workers: int | None = None) -> list[Path]:
+                  workers: int | None = None, failures: list | None = None) -> list[Path]:
     """Run the paper's scenarios on ``workers`` processes and write every figure and ``metrics.md``.
 
-    The figures are drawn on the same number of processes, forked once the runs are done.
+    The figures are drawn on the same number of processes, forked once the runs are done. A figure,
+    table or rate study that cannot be made raises RuntimeError; with a ``failures`` list it is
+    appended there as ``(name, error)`` and the rest are still written.
     """
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -537,8 +547,25 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
         run = runs[f"fig3 co-simulation, HF plant, {name}"]
         if "failure" in run:
             log(f"  {name} failed on the higher-fidelity plant: {run['failure']}")
-    written = draw_figures(_Drawing(runs, outdir, step, stop, tuple(baselines)), workers)
+    written = draw_figures(_Drawing(runs, outdir, step, stop, tuple(baselines)), workers, failures)
+    if failures is None:
+        return _write_tables(written, outdir, ssp, step, stop, runs, jobs, workers, log)
+    for name, write in (("metrics.md", lambda: _write_table(outdir, step, stop, runs, jobs)),
+                        ("rate", lambda: write_rate(outdir, ssp, workers, log, stop))):
+        try:
+            written += write()
+        except (ValueError, RuntimeError) as error:
+            failures.append((name, f"{type(error).__name__}: {' '.join(str(error).split())}"))
+    return written
 
+
+def _write_tables(written, outdir, ssp, step, stop, runs, jobs, workers, log) -> list[Path]:
+    written += _write_table(outdir, step, stop, runs, jobs)
+    written += write_rate(outdir, ssp, workers, log, stop)
+    return written
+
+
+def _write_table(outdir, step, stop, runs, jobs) -> list[Path]:
     table = outdir / "metrics.md"
     header = (f"Metrics (co-simulation h = {step:g} s, Gauss-Seidel, {stop:g} s; continuous solve "
               "rtol 1e-8, largest step 1 ms, sampled every communication step). Rows name their controller "
@@ -549,9 +576,7 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
               "sampling_compensation.\n\n")
     table.write_text(header + markdown_table({name: _metrics(runs[name]) for name, job in jobs.items()
                                               if job.in_table and "failure" not in runs[name]}))
-    written.append(table)
-    written += write_rate(outdir, ssp, workers, log, stop)
-    return written
+    return [table]
 
 
 #: Perturbed plants per form and step in the figures' rate study (benchmarks/bench_sampled.py: 100).

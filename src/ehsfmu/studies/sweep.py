@@ -295,10 +295,14 @@ def plot_study(rows: list[dict], study: Study, path: Path, grid_names=(), monte_
     if monte_carlo:
         fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
         for ax, column, label in zip(axes, ("max_error", "time_into_1pct", "peak_vin"),
-                                     ("max |e| after 2 s [N]", "time into ±1 % [s]", "peak |Vin| [V]")):
+                                     (f"max |e| after {study.window:g} s [N]", "time into ±1 % [s]",
+                                      "peak |Vin| [V]")):
             values = [r[column] for r in ok if math.isfinite(r[column])]
             ax.hist(values, bins=max(5, int(math.sqrt(max(len(values), 1)))))
             ax.set(xlabel=label, ylabel="runs")
+            if len(values) < len(ok):  # a run that never gets within ±1 % has no time into it: say how many
+                never = "never within ±1 %" if column == "time_into_1pct" else "not finite"
+                ax.set_title(f"{len(ok) - len(values)} of {len(ok)} runs left out: {never}", fontsize=9)
         fig.suptitle(f"{study.ssp.name}, {len(rows)} runs, {len(rows) - len(ok)} failed")
     elif len(grid_names) == 2:
         xs = sorted({r[grid_names[0]] for r in rows})
