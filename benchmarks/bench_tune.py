@@ -10,7 +10,8 @@ actuator on fig3 and fig6, the perturbed plants), one step at a time, and prints
    with the CPU time the workers spent and the machine's load average over the run, since other
    work on the machine stretches the wall time;
 2. per step: the best gains, the worst max |e| after 2 s and the case where it is, the trials, the
-   wall time; the pasteable line of each.
+   wall time, and the same gains on 100 perturbed plants they were not tuned on (seed ``--seed`` +
+   1): how many break a constraint and the worst max |e| of the others; the pasteable line of each.
 """
 from __future__ import annotations
 
@@ -25,11 +26,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from ehsfmu.cosim.master import exit_process  # noqa: E402
-from ehsfmu.studies.tuning import DEFAULT_DRAWS, DEFAULT_TRIALS, default_cases, parse_bound, tune  # noqa: E402
+from ehsfmu.studies.tuning import (DEFAULT_DRAWS, DEFAULT_TRIALS, default_cases, draw_cases, evaluate,  # noqa: E402
+                                   parse_bound, tune)
 
 PACKAGE = ROOT / "ssp" / "native" / "EHSForceControl_PI.ssp"
 GAINS = ("controller.Kp=0.01:3", "controller.Ki=1:300")
 TIMED_STEP = 1e-3
+UNSEEN_DRAWS = 100
 
 
 def _children_cpu() -> float:
@@ -47,12 +50,21 @@ def tune_at(step: float, args) -> dict:
             "load": os.getloadavg()[0]}
 
 
+def unseen(run: dict, args) -> dict:
+    """The tuned gains on :data:`UNSEEN_DRAWS` perturbed plants of another seed: constraint breaks and worst max |e|."""
+    evaluation = evaluate(draw_cases(PACKAGE, UNSEEN_DRAWS, args.seed + 1), run["result"].best, steps=(run["step"],),
+                          workers=args.workers)
+    held = [r.max_error for r in evaluation.results if r.feasible]
+    return {"broken": len(evaluation.results) - len(held), "worst": max(held, default=float("nan"))}
+
+
 def row(run: dict) -> str:
-    result = run["result"]
+    result, check = run["result"], run["unseen"]
     best, worst = result.best, result.evaluation.worst_result
     verdict = f"{result.evaluation.worst:.4g}" if result.feasible else "infeasible"
     return (f"| {run['step']:g} | {best['controller.Kp']:.6g} | {best['controller.Ki']:.6g} | {verdict} "
-            f"| {worst.run.case.name} | {result.trials} | {run['wall']:.0f} |")
+            f"| {worst.run.case.name} | {result.trials} | {run['wall']:.0f} | {check['broken']} "
+            f"| {check['worst']:.4g} |")
 
 
 def main() -> int:
@@ -74,8 +86,11 @@ def main() -> int:
           f"(target <= 120 s), {timed['cpu']:.1f} s CPU in the workers, load average {timed['load']:.1f} "
           f"on {os.cpu_count()} cores", flush=True)
     runs = [timed if step == TIMED_STEP else tune_at(step, args) for step in steps]
-    print(f"\n| h [s] | Kp [V/N] | Ki [V/(N.s)] | worst max \\|e\\| after 2 s [N] | worst case | trials | wall [s] |")
-    print("|---:|---:|---:|---:|---|---:|---:|")
+    for run in runs:
+        run["unseen"] = unseen(run, args)
+    print(f"\n| h [s] | Kp [V/N] | Ki [V/(N.s)] | worst max \\|e\\| after 2 s [N] | worst case | trials | wall [s] "
+          f"| of {UNSEEN_DRAWS} other draws: broken | their worst max \\|e\\| [N] |")
+    print("|---:|---:|---:|---:|---|---:|---:|---:|---:|")
     for run in runs:
         print(row(run))
     print()

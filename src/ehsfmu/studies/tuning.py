@@ -92,8 +92,9 @@ HF_SCENARIOS = ("fig3", "fig6")
 #: The scenario of the perturbed plants and the half-width of their uniform draws (``ehsfmu robustness``'s).
 DRAW_SCENARIO = "fig3"
 DRAW_FRACTION = 0.2
-#: Default number of perturbed plants: with the five scenario cases, 13 cases.
-DEFAULT_DRAWS = 8
+#: Default number of perturbed plants: with the five scenario cases, 37 cases. Gains tuned on 8 draws chattered
+#: on some of 100 draws they were not tuned on; tuned on 32, on none (docs/tuning.md).
+DEFAULT_DRAWS = 32
 #: Default bound on the points the optimizer evaluates.
 DEFAULT_TRIALS = 300
 DEFAULT_WINDOW = 2.0
