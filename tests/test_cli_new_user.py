@@ -118,11 +118,18 @@ def test_output_interval_that_does_not_divide_the_run_is_refused(native_ssp, tmp
 
 
 @pytest.mark.fmu
-@pytest.mark.parametrize("command", ["simulate", "sweep"])
+@pytest.mark.parametrize("command", ["simulate", "sweep", "compare", "convergence", "tune"])
 def test_setting_an_input_driven_by_a_connection_is_refused(native_ssp, tmp_path, command):
-    extra = ("--output", tmp_path / "x.csv") if command == "sweep" else ()
-    line = _one_error_line(_cli(command, native_ssp, "--set", "controller.F_meas=3", "--stop", 3, *extra),
-                           2, command)
+    extra = {"sweep": ("--output", tmp_path / "x.csv", "--stop", 3), "convergence": ("--outdir", tmp_path),
+             "tune": ("--param", "controller.eps=0.005:0.02", "--no-hf", "--stop", 3)}.get(command, ("--stop", 3))
+    line = _one_error_line(_cli(command, native_ssp, "--set", "controller.F_meas=3", *extra), 2, command)
+    assert "controller.F_meas" in line and "plant.F" in line
+
+
+@pytest.mark.fmu
+def test_compare_refuses_a_row_override_of_a_connected_input(native_ssp):
+    line = _one_error_line(_cli("compare", native_ssp, f"{native_ssp}@controller.F_meas=3", "--stop", 3),
+                           2, "compare")
     assert "controller.F_meas" in line and "plant.F" in line
 
 

@@ -299,6 +299,7 @@ def _tune_plan(args):
             raise TuningError("nothing to tune: give at least one --param COMPONENT.NAME=LOW:HIGH")
         if not check_package(args.ssp).is_file():
             raise SspError(f"{args.ssp}: no such SSP file")
+        _refuse_connected(args.ssp, [name for name, _ in args.assignments])
         hf = False if args.no_hf else (args.hf if args.hf is not None else True)
         return default_cases(args.ssp, args.draws, args.seed, hf), bounds
     except (TuningError, ParameterError) as error:
@@ -364,6 +365,7 @@ def _convergence(args) -> int:
     if args.workers < 1:
         raise UsageError(f"--workers {args.workers}: allowed range >= 1")
     check_package(args.ssp)
+    _refuse_connected(args.ssp, [name for name, _ in args.assignments])
     # without --scenario the SSD's own bindings apply: name the scenario they bind (fig3 in the project's packages)
     name = args.scenario or read_ssp(args.ssp).scenario or "default"
     rows = convergence_study(args.ssp, args.scenario, steps=args.steps or DEFAULT_STEPS, stop=args.stop,
@@ -547,6 +549,10 @@ def _compare(args) -> int:
     from .studies.comparison import compare_systems, comparison_markdown, parse_system, write_comparison
 
     systems = [parse_system(text) for text in args.ssps]
+    for text, (path, own) in zip(args.ssps, systems):
+        if path.is_file():  # a missing package is its row's error
+            _refuse_connected(path, [name for name, _ in args.assignments])
+            _refuse_connected(path, list(own), text.partition("@")[0] + "@")
     if args.stop is not None and args.stop <= args.window:
         raise UsageError(f"--stop {args.stop:g} must be after the window start {args.window:g} s")
     if args.output is not None and args.output.is_dir():
