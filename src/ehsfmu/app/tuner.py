@@ -93,11 +93,11 @@ class _Observer:
         self.best: tuple[float, dict] | None = None
         self._reported = 0.0
 
-    # the progress bar ``tune`` opens: ``with bar: bar.update(1)`` per finished run
+    # the progress bar ``tune`` opens: its total the trials planned, ``bar.update(n)`` per generation's trials
     def bar(self, total, description="", unit="", stream=None) -> "_Observer":
-        self.total = int(total)
-        self.emit("plan", total=self.total, trials=max(0, self.total // self.runs_per_point - 1),
-                  runs_per_trial=self.runs_per_point)
+        trials = int(total)
+        self.total = trials * self.runs_per_point  # runs at most: screening drops some
+        self.emit("plan", total=self.total, trials=trials, runs_per_trial=self.runs_per_point)
         return self
 
     def __enter__(self) -> "_Observer":
@@ -107,7 +107,7 @@ class _Observer:
         self.report()
 
     def update(self, n: int = 1) -> None:
-        self.runs += n
+        self.runs += n * self.runs_per_point  # trials done, as runs at most
         if time.monotonic() - self._reported >= PROGRESS_INTERVAL:
             self.report()
 
