@@ -60,8 +60,8 @@ def test_the_host_imports_its_own_ehsfmu_after_a_pythonfmu_fmu(built):
     """The FMU's copy of the package (models and adapter only) does not stand in for the installed one."""
     code = ("from fmpy import simulate_fmu; "
             f"simulate_fmu({str(built / 'fmus' / 'EHSPlant.fmu')!r}, stop_time=0.001, step_size=1e-4)" +
-            "; import os, ehsfmu.cosim.master, ehsfmu.models.plant; "
-            "print(ehsfmu.__file__); print(ehsfmu.models.plant.__file__, flush=True); os._exit(0)")
+            "; import ehsfmu.cosim.master, ehsfmu.models.plant; "
+            "print(ehsfmu.__file__); print(ehsfmu.models.plant.__file__, flush=True)")
     finished = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
                               cwd=built)
     assert finished.returncode == 0, finished.stderr[-2000:]

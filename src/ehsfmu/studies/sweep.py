@@ -24,7 +24,7 @@ of the study.
 Executors. Every process prepares the package once (:func:`ehsfmu.studies.pool.prepared`: read,
 extracted, instantiated) and resets the instances between its runs. pythonfmu FMUs live per
 process, so runs go to worker processes: a local pool
-(``fork`` start method: workers end with ``os._exit`` and skip the FMU binary's teardown)
+(``fork`` start method; the pool ends its workers)
 or the workers of a dask.distributed scheduler, to which the package travels as bytes
 with each task. Dask workers must run one task at a time (``--nthreads 1``): the FMUs
 of one process are not thread-safe.
