@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
-import pty
 import re
 import signal
 import subprocess
@@ -19,6 +17,7 @@ import time
 
 import numpy as np
 import pytest
+from interrupted import interrupted_sweep
 
 pq = pytest.importorskip("pyarrow.parquet", reason="Parquet output needs the [parquet] extra (pyarrow)")
 
@@ -126,26 +125,8 @@ def test_sweep_writes_the_table_of_the_csv_as_parquet(native_ssp, tmp_path):
 
 def test_ctrl_c_stops_a_parquet_sweep_and_keeps_the_finished_runs(native_ssp, tmp_path):
     table = tmp_path / "partial.parquet"
-    controller, terminal = pty.openpty()
-    process = subprocess.Popen([*CLI, "sweep", str(native_ssp), "--scenario", "fig3", "--grid",
-                                "controller.Gamma=300,400,500,600,700,800,900,1000", "--stop", "100",
-                                "--workers", "1", "--output", str(table)],
-                               stdout=subprocess.PIPE, stderr=terminal, text=True,
-                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    os.close(terminal)
-    seen = ""
-    deadline = time.monotonic() + 300
-    while "1/8" not in seen and time.monotonic() < deadline:
-        seen += os.read(controller, 1024).decode(errors="replace")
-    process.send_signal(signal.SIGINT)
-    process.communicate(timeout=120)
-    try:
-        while chunk := os.read(controller, 1024):
-            seen += chunk.decode(errors="replace")
-    except OSError:
-        pass
-    os.close(controller)
-    assert process.returncode == 130, seen
+    returncode, seen = interrupted_sweep(native_ssp, table)
+    assert returncode == 130, seen
     rows = pq.read_table(str(table)).to_pylist()
     assert 1 <= len(rows) < 8 and all(r["status"] == "ok" for r in rows), rows
     assert f"{len(rows)} of 8 runs finished, written to {table}" in seen

@@ -3,10 +3,8 @@ from __future__ import annotations
 
 import csv
 import math
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -137,31 +135,11 @@ def test_cli_sweep_bad_arguments_are_one_line(ssp, tmp_path):
 def test_ctrl_c_stops_the_sweep_and_keeps_the_finished_rows(native_ssp, tmp_path):
     """On a terminal (a pseudo-terminal here) the progress bar counts the runs; Ctrl-C after the first
     keeps the finished rows."""
-    import os
-    import pty
+    from interrupted import interrupted_sweep
 
     table = tmp_path / "partial.csv"
-    controller, terminal = pty.openpty()
-    process = subprocess.Popen([sys.executable, "-m", "ehsfmu.cli", "sweep", str(native_ssp), "--scenario", "fig3",
-                                "--grid", "controller.Gamma=300,400,500,600,700,800,900,1000", "--stop", "100",
-                                "--workers", "1", "--output", str(table)],
-                               stdout=subprocess.PIPE, stderr=terminal, text=True,
-                               # as from a terminal: a background job inherits SIGINT ignored
-                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    os.close(terminal)
-    seen = ""
-    deadline = time.monotonic() + 300
-    while "1/8" not in seen and time.monotonic() < deadline:
-        seen += os.read(controller, 1024).decode(errors="replace")
-    process.send_signal(signal.SIGINT)
-    process.communicate(timeout=120)
-    try:
-        while chunk := os.read(controller, 1024):
-            seen += chunk.decode(errors="replace")
-    except OSError:  # the terminal closed with the process
-        pass
-    os.close(controller)
-    assert process.returncode == 130, seen
+    returncode, seen = interrupted_sweep(native_ssp, table)
+    assert returncode == 130, seen
     assert "sweep" in seen and "run" in seen  # tqdm's bar: description and unit
     assert "interrupted" in seen
     with open(table) as handle:
