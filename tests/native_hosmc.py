@@ -100,3 +100,12 @@ actuators = st.one_of(st.just(defaults), st.builds(
     ActuatorParameters, beta_e=around(defaults.beta_e), K=around(defaults.K), A1=around(defaults.A1),
     A2=around(defaults.A2), V01=around(defaults.V01), V02=around(defaults.V02), m=around(defaults.m),
     c=st.floats(0.0, 1000.0), ks=around(defaults.ks)))
+
+
+def resolved_controller(**fields) -> ControllerParameters:
+    """ControllerParameters of drawn ``fields``, with max_step lowered to eps and eso_pole to 1/max_step where
+    they are not: the cross checks of ControllerParameters.__post_init__, which the strategies draw inside."""
+    fields["max_step"] = min(fields["max_step"], fields["eps"])
+    if fields.get("disturbance_rejection") == 2:
+        fields["eso_pole"] = min(fields["eso_pole"], 1.0 / fields["max_step"])
+    return ControllerParameters(**fields)

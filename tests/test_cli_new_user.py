@@ -127,6 +127,19 @@ def test_setting_an_input_driven_by_a_connection_is_refused(native_ssp, tmp_path
 
 
 @pytest.mark.fmu
+@pytest.mark.parametrize("edition", ["native", "pythonfmu"])
+@pytest.mark.parametrize("value", ["1e-300", "5e-05"])
+def test_an_eps_the_observer_cannot_resolve_is_refused_with_its_range(native_ssp, ssp, tmp_path, edition, value):
+    """An eps below max_step passed the field's range check (> 0) and then failed in doStep with F = nan:
+    now the controller's initialization refuses it, naming the variable and its allowed range."""
+    package = native_ssp if edition == "native" else ssp
+    line = _one_error_line(_cli("simulate", package, "--set", f"controller.eps={value}", "--stop", 0.01,
+                                "--output", tmp_path / "x.csv"), 1, "simulate")
+    assert f"eps = {value} is invalid: allowed range eps >= max_step = 0.0001 s" in line, line
+    assert "nan" not in line
+
+
+@pytest.mark.fmu
 def test_compare_refuses_a_row_override_of_a_connected_input(native_ssp):
     line = _one_error_line(_cli("compare", native_ssp, f"{native_ssp}@controller.F_meas=3", "--stop", 3),
                            2, "compare")

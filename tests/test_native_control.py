@@ -26,7 +26,8 @@ from ehsfmu.models.observers import (chain_observer_gains, high_gain_observer_ga
 from ehsfmu.models.parameters import ControllerParameters
 from ehsfmu.models.reference import sine_reference
 from native_hosmc import (D, D3, D4, FMU_PROTOTYPES, MESSAGE_SIZE, P_A, P_C, P_D, SIZE, STATUS,
-                          HOSMCControllerInstance, actuators, assert_identical, bind, message_buffer, python_call)
+                          HOSMCControllerInstance, actuators, assert_identical, bind, message_buffer, python_call,
+                          resolved_controller)
 from sizes import examples
 
 
@@ -62,7 +63,7 @@ def controllers(eps=st.floats(1e-4, 1.0), max_step=st.floats(1e-6, 1e-2), x0=st.
     """Parameter sets of the paper's law: design 0 (the FMU part below drives HOSMC; design 1, SampledHOSMC,
     is tests/test_native_sampled.py's), disturbance_rejection 0 (tests/test_robust_native.py's variants)."""
     return st.builds(
-        ControllerParameters, nominal=actuators, observer=st.sampled_from([0, 1]), eps=eps,
+        resolved_controller, nominal=actuators, observer=st.sampled_from([0, 1]), eps=eps,
         a=st.floats(0.1, 100.0), Gamma=st.floats(0.0, 1e4), switching=st.sampled_from([0, 1, 2]),
         switching_gain=st.floats(0.0, 1e7), boundary_layer=st.floats(1e-2, 1e4), saturate_output=st.booleans(),
         Vmax=st.floats(0.1, 20.0), sampling_compensation=st.booleans(), xhat1_0=x0,
@@ -301,6 +302,40 @@ def test_hosmc_fmu_runs_bit_identical_with_every_option(c, options, step, max_st
 def test_hosmc_fmu_runs_bit_identical_on_drawn_parameters(c, params, step, offset, amplitude, omega):
     """200 steps on drawn parameter sets and step sizes (also above max_step: sub-steps): exact."""
     run_both(c, params, step, 200, synthetic_inputs(offset, amplitude, omega, step))
+
+
+@pytest.mark.parametrize("changes, text", [
+    (dict(eps=1e-300), "eps = 1e-300 is invalid: allowed range eps >= max_step = 0.0001 s (the observer's RK4 "
+                       "sub-step must resolve its poles; lower max_step for a smaller eps)"),
+    (dict(eps=5e-5, design=1), "eps = 5e-05 is invalid: allowed range eps >= max_step = 0.0001 s (the observer's "
+                               "RK4 sub-step must resolve its poles; lower max_step for a smaller eps)"),
+    (dict(eps=1e-3, max_step=2e-3), "eps = 0.001 is invalid: allowed range eps >= max_step = 0.002 s (the "
+                                    "observer's RK4 sub-step must resolve its poles; lower max_step for a smaller "
+                                    "eps)"),
+    (dict(disturbance_rejection=2, eso_pole=1e300), "eso_pole = 1e+300 is invalid: allowed range eso_pole <= "
+                                                    "1/max_step = 10000 1/s (the observer's RK4 sub-step must "
+                                                    "resolve its poles; lower max_step for a faster pole)"),
+])
+def test_hosmc_cross_checks_are_the_python_messages(c, changes, text):
+    """ControllerParameters' cross checks (eps against max_step, eso_pole against 1/max_step): the
+    ValueError text in Python, MODEL_ERROR with the same text from the C initialization."""
+    with pytest.raises(ValueError) as info:
+        ControllerParameters(**changes)
+    assert str(info.value) == text
+    instance, message = HOSMCControllerInstance(), message_buffer()
+    instance.params = to_ctypes(ControllerParameters())
+    for name, value in changes.items():
+        setattr(instance.params, name, value)
+    model_error = 2  # ModelStatus MODEL_ERROR of model.h: a failed construction is an error, not a discard
+    assert c.HOSMCController_initialize(ctypes.byref(instance), 0.0, message, MESSAGE_SIZE) == model_error
+    assert message.value.decode() == text
+
+
+def test_hosmc_cross_checks_pass_at_their_limits():
+    """eps = max_step and eso_pole = 1/max_step are allowed; an unused eso_pole is not checked."""
+    ControllerParameters(eps=1e-4, max_step=1e-4)
+    ControllerParameters(disturbance_rejection=2, eso_pole=1e4, max_step=1e-4)
+    ControllerParameters(disturbance_rejection=1, eso_pole=1e300)
 
 
 def test_hosmc_initialization_failure_is_the_python_message(c):

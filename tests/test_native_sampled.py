@@ -36,7 +36,7 @@ from ehsfmu.models.sampled_control import (SampledHOSMC, backward_derivatives, c
                                            slow_gain, start_transient_rhs, step_warning)
 from native_hosmc import (D, D3, D4, FMU_PROTOTYPES, MESSAGE_SIZE, P_A, P_C, P_D, SIZE, STATUS,
                           HOSMCControllerInstance, SampledHOSMCState, actuators, assert_identical, bind, bits,
-                          message_buffer)
+                          message_buffer, resolved_controller)
 from sizes import examples, sized
 
 P_S = ctypes.POINTER(SampledHOSMCState)
@@ -143,7 +143,7 @@ def sampled_controllers(max_step=st.floats(1e-6, 1e-2), x0=st.floats(-5e3, 5e3),
     """Valid parameter sets of design 1 over every option (1e-170 rad/s: w*w underflows, Python's
     ZeroDivisionError in the valve's feedforward)."""
     return st.builds(
-        ControllerParameters, nominal=actuators, observer=st.sampled_from([0, 1]), eps=eps,
+        resolved_controller, nominal=actuators, observer=st.sampled_from([0, 1]), eps=eps,
         a=st.floats(0.1, 100.0), saturate_output=st.booleans(), Vmax=st.floats(0.1, 20.0), xhat1_0=x0,
         xhat2_0=st.floats(-1e4, 1e4), xhat3_0=x0, max_step=max_step, design=st.just(1),
         sampled_bandwidth=st.floats(1e-3, 1.0), reaching_ratio=st.floats(1e-3, 100.0),

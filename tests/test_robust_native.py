@@ -26,7 +26,8 @@ from ehsfmu.models.parameters import ActuatorParameters, ControllerParameters, P
 from ehsfmu.models.plant import ChamberVolumeError, Plant
 from ehsfmu.models.reference import sine_reference
 from native_hosmc import (D, D3, D4, FMU_PROTOTYPES, MESSAGE_SIZE, P_A, P_C, P_D, SIZE, STATUS,
-                          HOSMCControllerInstance, actuators, assert_identical, bind, message_buffer, python_call)
+                          HOSMCControllerInstance, actuators, assert_identical, bind, message_buffer, python_call,
+                          resolved_controller)
 from sizes import examples
 
 @pytest.fixture(scope="module")
@@ -49,7 +50,7 @@ def c(native_models):
 def controllers(variant=st.sampled_from([1, 2]), eps=st.floats(1e-3, 0.1), max_step=st.floats(1e-6, 1e-2),
                 x0=st.floats(-5e3, 5e3)):
     return st.builds(
-        ControllerParameters, nominal=actuators, observer=st.sampled_from([0, 1]), eps=eps,
+        resolved_controller, nominal=actuators, observer=st.sampled_from([0, 1]), eps=eps,
         a=st.floats(0.1, 100.0), Gamma=st.floats(0.0, 1e4), switching=st.sampled_from([0, 1, 2]),
         switching_gain=st.floats(0.0, 1e7), boundary_layer=st.floats(1e-2, 1e4), saturate_output=st.booleans(),
         Vmax=st.floats(0.1, 20.0), sampling_compensation=st.booleans(), xhat1_0=x0,

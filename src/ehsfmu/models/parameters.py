@@ -296,6 +296,18 @@ class ControllerParameters:
 
     def __post_init__(self):
         validate(self)
+        # The observer is integrated by RK4 in sub-steps of at most max_step. Its error poles lie between
+        # about 1/eps and 2.7/eps (1.15/eps for eps <= 1 ms), and RK4 is stable only for |pole * step| below
+        # about 2.8: eps >= max_step keeps them resolved (at h = max_step = 0.1 ms fig3 still runs at
+        # eps = 80 us and fails at 50 us, with F = nan below that); the same for the extended-state
+        # observer's pole.
+        if not self.eps >= self.max_step:
+            raise ValueError(f"eps = {self.eps!r} is invalid: allowed range eps >= max_step = {self.max_step:.6g} s "
+                             "(the observer's RK4 sub-step must resolve its poles; lower max_step for a smaller eps)")
+        if self.disturbance_rejection == 2 and not self.eso_pole * self.max_step <= 1.0:
+            raise ValueError(f"eso_pole = {self.eso_pole!r} is invalid: allowed range eso_pole <= 1/max_step = "
+                             f"{1.0 / self.max_step:.6g} 1/s (the observer's RK4 sub-step must resolve its poles; "
+                             "lower max_step for a faster pole)")
 
 
 @dataclass(frozen=True)

@@ -521,9 +521,29 @@ static ModelStatus publish(HOSMCControllerInstance *m, char *message, size_t siz
     return MODEL_OK;
 }
 
+/* ControllerParameters.__post_init__'s cross checks (the fields' own ranges are the harness's): the observer
+ * is integrated by RK4 in sub-steps of at most max_step, and its error poles (about 1/eps to 2.7/eps, the
+ * extended-state observer's at eso_pole) must be resolved by them */
+static ModelStatus check_cross_fields(const ControllerParameters *p, char *message, size_t size)
+{
+    char b0[32], b1[32];
+    if (!(p->eps >= p->max_step))
+        return model_fail(MODEL_ERROR, message, size,
+                          "eps = %s is invalid: allowed range eps >= max_step = %s s (the observer's RK4 sub-step "
+                          "must resolve its poles; lower max_step for a smaller eps)",
+                          repr_double(p->eps, b0), format_g(p->max_step, 6, b1));
+    if (p->disturbance_rejection == 2 && !(p->eso_pole * p->max_step <= 1.0))
+        return model_fail(MODEL_ERROR, message, size,
+                          "eso_pole = %s is invalid: allowed range eso_pole <= 1/max_step = %s 1/s (the observer's "
+                          "RK4 sub-step must resolve its poles; lower max_step for a faster pole)",
+                          repr_double(p->eso_pole, b0), format_g(1.0 / p->max_step, 6, b1));
+    return MODEL_OK;
+}
+
 ModelStatus HOSMCController_initialize(HOSMCControllerInstance *m, double start_time, char *message, size_t size)
 {
     (void)start_time;
+    if (check_cross_fields(&m->params, message, size) != MODEL_OK) return MODEL_ERROR;
     ModelStatus status = m->params.design == 1 ? sampled_hosmc_build(&m->sampled, &m->params, message, size)
                                                : hosmc_build(&m->controller, &m->params, message, size);
     if (status != MODEL_OK) return status;
