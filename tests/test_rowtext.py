@@ -27,8 +27,8 @@ def compiled() -> RowText:
 
 
 def _python_text(rows: np.ndarray) -> bytes:
-    """Today's writer: Python's %-formatting of every value with %.17g."""
-    return "".join(",".join("%.17g" % value for value in row) + "\n" for row in rows.tolist()).encode()
+    """Python's %-formatting of every value with %.17g, negative zero written as 0 (``value + 0.0`` is +0.0)."""
+    return "".join(",".join("%.17g" % (value + 0.0) for value in row) + "\n" for row in rows.tolist()).encode()
 
 
 def _as_rows(values, width=5) -> np.ndarray:
@@ -93,6 +93,13 @@ def test_the_table_of_powers_of_ten_is_exact_to_its_128_bits():
                 assert mantissa <= scaled < mantissa + 1
             else:
                 assert mantissa * 10 ** -k <= 2 ** -shift < (mantissa + 1) * 10 ** -k
+
+
+@pytest.mark.parametrize("formatter", ["compiled", "python"])
+def test_negative_zero_is_written_as_0(compiled, formatter):
+    """A model output of -0.0 (the reference's d2F_ref at t = 0) is 0 in the file, as a reader expects."""
+    text = (compiled if formatter == "compiled" else RowText(None)).format(_as_rows([-0.0, 1.0, -0.0, -1.0, 0.0]))
+    assert bytes(text) == b"0,1,0,-1,0\n"
 
 
 def test_the_python_fallback_writes_the_same_text():

@@ -95,7 +95,8 @@ class ColumnSink:
 
 
 class CsvSink:
-    """Streams rows to a CSV file: header ``time,component.connector,...``, every value as ``"%.17g" % value``.
+    """Streams rows to a CSV file: header ``time,component.connector,...``, every value as ``"%.17g" % value``
+    (negative zero as ``0``).
 
     Seventeen significant digits read back to the same double. The text is made by the compiled
     formatter of ``rowtext.c`` where the compiled library exists (the same bytes, tested), else by
@@ -184,7 +185,8 @@ class RowText:
         n_rows, n_columns = rows.shape
         if self.lib is None:
             line = ",".join(["%.17g"] * n_columns) + "\n"
-            return ((line * n_rows) % tuple(rows.ravel().tolist())).encode()
+            # + 0.0 turns -0.0 into 0.0 (and nothing else): the file says 0 where a model gave negative zero
+            return ((line * n_rows) % tuple((rows.ravel() + 0.0).tolist())).encode()
         import ctypes
 
         capacity = self.lib.ehsfmu_rows_capacity(n_rows, n_columns)

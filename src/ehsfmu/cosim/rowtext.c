@@ -10,7 +10,8 @@
  * exact tie, or as good as one: about one value in 10^16 of random ones, and exactly
  * representable decimals such as 0.5 scaled to 18 digits). Then the 17 digits are laid out as
  * %g does: fixed notation for decimal exponents -4 <= X < 17, else d.ddde+XX; trailing zeros
- * and a bare point removed; "inf", "-inf", "nan", "-0" as printf writes them.
+ * and a bare point removed; "inf", "-inf", "nan" as printf writes them, and negative zero as "0" (printf's
+ * "-0" reads as a sign a CSV reader does not expect of a zero).
  */
 #include <math.h>
 #include <stdint.h>
@@ -115,6 +116,10 @@ static size_t format_value(double v, const PowersOfTen *powers, char *out)
         memcpy(out, "nan", 3);
         return 3;
     }
+    if (v == 0.0) { /* either zero */
+        *p = '0';
+        return 1;
+    }
     if (signbit(v)) {
         *p++ = '-';
         v = -v;
@@ -122,10 +127,6 @@ static size_t format_value(double v, const PowersOfTen *powers, char *out)
     if (isinf(v)) {
         memcpy(p, "inf", 3);
         return (size_t)(p - out) + 3;
-    }
-    if (v == 0.0) {
-        *p++ = '0';
-        return (size_t)(p - out);
     }
     char digits[17];
     int x;
