@@ -248,8 +248,12 @@ def _add_study_commands(commands) -> None:
     app = commands.add_parser("app", help="serve the tuning page in the browser (needs the [app] extra)")
     app.add_argument("ssps", nargs="*", type=Path, metavar="SSP",
                      help="packages to serve (default: ssp/native/*.ssp)")
-    app.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    app.add_argument("--host", default="127.0.0.1",
+                     help="address to bind (default 127.0.0.1: this machine only, no token); any other address "
+                          "requires a token")
     app.add_argument("--port", type=int, default=8050, help="port (default 8050)")
+    app.add_argument("--token", help="the secret the page requires (at least 16 characters; default: "
+                                     "$EHSFMU_APP_TOKEN, else generated beyond loopback and printed in the URL)")
 
 
 def _add_tune_command(commands) -> None:
@@ -346,10 +350,15 @@ def _app(args) -> int:
     if not 0 < args.port < 65536:
         raise ValueError(f"--port {args.port}: allowed range 1 ... 65535")
     try:
+        from .app.access import page_token
         from .app.page import serve
     except ImportError as error:
         raise ImportError(f"the tuning page needs the [app] extra (pip install -e '.[app]'): {error}") from None
-    serve(packages, host=args.host, port=args.port, log=lambda m: print(m, flush=True))
+    try:
+        token = page_token(args.host, args.token)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    serve(packages, host=args.host, port=args.port, token=token, log=lambda m: print(m, flush=True))
     return 0
 
 

@@ -81,9 +81,12 @@ def ssv_text(name: str, values: dict[str, tuple[str, object]], description: str 
 
 def check_scenario_name(name: str, existing=()) -> str:
     """``name`` stripped, if it is a new valid scenario name; ``ValueError`` otherwise."""
-    name = (name or "").strip()
+    if not isinstance(name, str):
+        raise ValueError(f"scenario name {str(name)[:40]!r} is not text: allowed a letter, then up to 63 letters, "
+                         "digits, '_' or '-'")
+    name = name.strip()
     if not SCENARIO_NAME.fullmatch(name):
-        raise ValueError(f"scenario name {name!r}: allowed a letter, then up to 63 letters, digits, '_' or '-'")
+        raise ValueError(f"scenario name {name[:70]!r}: allowed a letter, then up to 63 letters, digits, '_' or '-'")
     if name in existing:
         raise ValueError(f"scenario name {name!r}: the package already has a scenario of that name")
     return name

@@ -10,11 +10,25 @@ decimated min/max-preserving (:func:`ehsfmu.app.session.decimate_min_max`), with
 metrics ``ehsfmu simulate`` prints (:class:`ehsfmu.studies.metrics.MetricsSink`). A value
 outside its range is refused next to its field and the last good plot stays; an FMU
 failure shows its message and time with the rows up to it drawn.
+
+The callbacks take what is posted to them as untrusted: a request the page itself never
+makes (an unknown package, scenario or parameter name, a session id or a value of the wrong
+kind, posted straight to ``/_dash-update-component``) is answered with a message in the
+page's status line, and anything a callback raises all the same is reported there too
+(:func:`report_callback_error`): the server answers 200 or 204 and keeps serving. A request
+that is not a callback request of this page at all gets 400 and one line.
+
+What the server keeps per session is bounded: :data:`MAX_SESSIONS` sessions (the least
+recently used dropped first), :data:`MAX_PINS` pins each, a run of at most :data:`MAX_STEPS`
+steps, and of the last run only its decimated traces (export runs it again: a run is
+deterministic), so memory stays flat however many tabs come and go.
 """
 from __future__ import annotations
 
 import base64
 import math
+import re
+import sys
 import threading
 import time
 import uuid
@@ -30,8 +44,16 @@ from .session import Control, controls_of, decimate_abs_max, decimate_min_max, o
 
 __all__ = ["create_app", "Session"]
 
-#: Sessions kept on the server (oldest dropped first): each holds one run's rows for export.
+#: Sessions kept on the server (the least recently used dropped first).
 MAX_SESSIONS = 32
+#: Pins kept per session: each holds the decimated traces of a run.
+MAX_PINS = 12
+#: Steps of one run on the page (the stop time over h): the rows of a longer one would not fit in memory.
+MAX_STEPS = 2_000_000
+#: Tunings running at once over every session: each forks one worker per core.
+MAX_TUNINGS = 2
+#: What a session id may look like (the page makes 32 hex digits).
+SESSION_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 #: Signals drawn, by panel: (column, label, line style).
 PIN_COLOURS = ("#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
 BAND_BOUND = 2.0
@@ -56,7 +78,14 @@ _sessions: "OrderedDict[str, Session]" = OrderedDict()
 _sessions_lock = threading.Lock()
 
 
+class RefusedRequest(ValueError):
+    """A request the page itself does not make (posted straight to a callback); its text is shown on the page."""
+
+
 def session(sid: str) -> Session:
+    """The server's state of the session ``sid``, created on first use; :class:`RefusedRequest` for a bad id."""
+    if not isinstance(sid, str) or not SESSION_ID.fullmatch(sid):
+        raise RefusedRequest(f"session id {_shown(sid)} is not one this page makes: reload the page")
     with _sessions_lock:
         state = _sessions.get(sid)
         if state is None:
@@ -69,7 +98,35 @@ def session(sid: str) -> Session:
         return state
 
 
+def _shown(value, limit: int = 60) -> str:
+    """A posted value in a message: its repr, cut short (a message must not repeat a megabyte posted)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
 _controls_cache: dict[tuple, list[Control]] = {}
+_scenarios_cache: dict[str, tuple[list[str], str | None]] = {}
+
+
+def package_scenarios(package: str) -> tuple[list[str], str | None]:
+    """``(scenarios, default)`` of a package (read once)."""
+    if package not in _scenarios_cache:
+        from ..cosim.ssp import read_ssp
+
+        described = read_ssp(package)
+        _scenarios_cache[package] = (list(described.scenarios), described.scenario)
+    return _scenarios_cache[package]
+
+
+def check_choice(names: dict[str, str], package, scenario) -> None:
+    """:class:`RefusedRequest` unless ``package`` is one the page serves and ``scenario`` one of its scenarios."""
+    if not isinstance(package, str) or package not in names:
+        raise RefusedRequest(f"package {_shown(package)} is not served here: choose one of "
+                             f"{', '.join(names.values())}")
+    scenarios, default = package_scenarios(package)
+    if scenario != default and scenario not in scenarios:
+        raise RefusedRequest(f"scenario {_shown(scenario)} is not one of {names[package]}: choose one of "
+                             f"{', '.join(scenarios)}")
 
 
 def package_controls(package: str, scenario: str | None) -> list[Control]:
@@ -134,16 +191,22 @@ def parse_grid(step_text, stop_text) -> tuple[float | None, float | None, dict[s
 
     refusals, numbers = {"step": "", "stop": ""}, {}
     for name, text in (("step", step_text), ("stop", stop_text)):
-        try:
-            number = float(str(text).strip())
-        except ValueError:
-            number = math.nan
+        number = math.nan
+        if isinstance(text, (str, int, float)) and not isinstance(text, bool):
+            try:
+                number = float(str(text).strip())
+            except ValueError:
+                pass
         if math.isfinite(number) and number > 0:
             numbers[name] = number
         else:
-            refusals[name] = f"{name} = {text!r}: allowed a finite number > 0"
+            refusals[name] = f"{name} = {_shown(text)}: allowed a finite number > 0"
     step, stop = numbers.get("step"), numbers.get("stop")
     if step is not None and stop is not None:
+        if stop / step > MAX_STEPS:
+            refusals["stop"] = (f"stop = {stop:g} s is {stop / step:.3g} steps of {step:g} s: the page runs at most "
+                                f"{MAX_STEPS:g} (ehsfmu simulate has no such limit)")
+            return step, None, refusals
         try:
             TimeGrid.of(0.0, step, stop)
         except ValueError as error:
@@ -201,6 +264,7 @@ def tab_run(package: str, scenario: str | None, controls: list[Control], values:
     decimated = time.perf_counter()
     outcome["traces"] = traces_of(outcome["result"]) if len(outcome["result"]) else {}
     outcome["decimation_seconds"] = time.perf_counter() - decimated
+    outcome["rows"] = len(outcome["result"])
     outcome.update(key=run_key(package, scenario, parameters, step, stop), values=values,
                    parameters=parameters, package=package, scenario=scenario, step=step, stop=stop,
                    controls=controls)
@@ -491,10 +555,11 @@ def create_app(packages: list[Path]):
     if not packages:
         raise ValueError("no SSP package to serve")
     names = {p: Path(p).name for p in packages}
-    app = Dash(__name__, title="ehsfmu tuning", update_title=None)
+    app = Dash(__name__, title="ehsfmu tuning", update_title=None, on_error=report_callback_error)
+    app.server.register_error_handler(Exception, _answer_bad_request)
     app.index_string = app.index_string.replace("{%css%}", "{%css%}<style>" + CSS + "</style>")
     app.layout = lambda: _layout(packages, names)
-    _add_control_callbacks(app)
+    _add_control_callbacks(app, names)
     _add_redraw_callbacks(app, names)
     _add_band_callbacks(app)
     _add_export_callback(app)
@@ -575,24 +640,29 @@ def _layout(packages: list[str], names: dict[str, str]):
     ])
 
 
-def _add_control_callbacks(app) -> None:
+def perturbable_keys(controls: list[Control]) -> list[str]:
+    """The parameters the band may perturb: the plant's Real ones with a value other than zero."""
+    return [c.key for c in controls if c.component == "plant" and c.type == "Real"
+            and isinstance(c.value, float) and c.value != 0.0]
+
+
+def _add_control_callbacks(app, names: dict[str, str]) -> None:
     """Package, scenario and the controls; slider and text field kept in step in the browser."""
     from dash import MATCH, Input, Output, State
 
     @app.callback(Output("scenario", "options"), Output("scenario", "value"), Input("package", "value"),
                   prevent_initial_call=True)
     def choose_package(package):
-        from ..cosim.ssp import read_ssp
-
-        system = read_ssp(package)
-        return system.scenarios, system.scenario
+        scenarios, default = package_scenarios(package) if package in names else ([], None)
+        check_choice(names, package, default)
+        return scenarios, default
 
     @app.callback(Output("controls", "children"), Output("band-params", "options"), Output("band-params", "value"),
                   Output("show", "options"), Input("package", "value"), Input("scenario", "value"))
     def build_controls(package, scenario):
+        check_choice(names, package, scenario)
         controls = package_controls(package, scenario)
-        perturbable = [c.key for c in controls if c.component == "plant" and c.type == "Real"
-                       and isinstance(c.value, float) and c.value != 0.0]
+        perturbable = perturbable_keys(controls)
         preferred = [k for k in ("plant.beta_e", "plant.K", "plant.m", "plant.c", "plant.ks") if k in perturbable]
         show = [{"label": "observer F̂", "value": "estimate"},
                 {"label": "continuous truth", "value": "continuous", "disabled": not has_paper_plant(package)}]
@@ -635,45 +705,68 @@ def _add_redraw_callbacks(app, names: dict[str, str]) -> None:
         Input("step", "value"), Input("stop", "value"), Input("show", "value"), Input("pins-version", "data"),
         State({"type": "refusal", "key": ALL}, "id"), State("package", "value"), State("scenario", "value"),
         State("session", "data"))
-    def redraw(reals, others, step_text, stop_text, show, _pins, refusal_ids, package, scenario, sid):
+    def redraw(reals, others, step_text, stop_text, show, _pins, _refusal_ids, package, scenario, sid):
         started = time.perf_counter()
-        state = session(sid)
+        # The refusals' outputs as posted: the answer must have one value for each, whatever the state says.
+        refusal_outputs = ctx.outputs_list[4] if isinstance(ctx.outputs_list[4], list) else []
+        try:
+            state = session(sid)
+            check_choice(names, package, scenario)
+        except RefusedRequest as error:
+            return _refused_redraw(str(error), len(refusal_outputs))
         controls = package_controls(package, scenario)
-        entries = {i["id"]["key"]: v for i, v in zip(ctx.inputs_list[0] + ctx.inputs_list[1], reals + others)}
-        known = {c.key for c in controls}
-        if not entries or not set(entries) <= known:  # the controls of another package are still on the page
+        posted = list(ctx.inputs_list[0]) + list(ctx.inputs_list[1])
+        entries = {_posted_key(item): item.get("value") if isinstance(item, dict) else None for item in posted}
+        if not entries:  # the controls are not on the page yet
             raise dash.exceptions.PreventUpdate
+        known = {c.key for c in controls}
+        unknown = [key for key in entries if key not in known]
+        if unknown:
+            if all(isinstance(key, str) and key in served_keys(names) for key in unknown):
+                raise dash.exceptions.PreventUpdate  # the controls of another package are still on the page
+            listed = ", ".join(_shown(key) for key in unknown[:5]) + (f" and {len(unknown) - 5} more"
+                                                                     if len(unknown) > 5 else "")
+            return _refused_redraw(f"not a parameter of {names[package]}: {listed}; nothing was run",
+                                   len(refusal_outputs))
         values, errors = parse_values(controls, entries)
-        refusals = [errors.get(i["key"], "") for i in refusal_ids]
+        refusals = [errors.get(_posted_key(item), "") for item in refusal_outputs]
         step, stop, grid_refusal = parse_grid(step_text, stop_text)
         pins_text = f"{len(state.pins)} pinned" if state.pins else ""
         if errors or grid_refusal["step"] or grid_refusal["stop"]:
             count = len(errors) + bool(grid_refusal["step"]) + bool(grid_refusal["stop"])
-            status = html.Div(f"{count} value(s) refused: the plot shows the last good run", className="failure")
+            status = html.Div(f"{count} value(s) refused: the plot shows the last good run", className="failure",
+                              id="refused")
             return (no_update, no_update, status, no_update, refusals, grid_refusal["step"], grid_refusal["stop"],
                     pins_text)
+        shown = show if isinstance(show, list) else []
         parameters = overrides(controls, values)
         key = run_key(package, scenario, parameters, step, stop)
-        if state.last is not None and state.last["key"] == key:
-            outcome = state.last
-            run_seconds = decimation_seconds = 0.0
-        else:
-            outcome = state.last = tab_run(package, scenario, controls, values, step, stop)
-            run_seconds, decimation_seconds = outcome["run_seconds"], outcome["decimation_seconds"]
-        continuous = None
-        if "continuous" in (show or []) and has_paper_plant(package):
-            if key not in state.continuous:
-                state.continuous = {key: continuous_traces(package, scenario, parameters, stop)}
-            continuous = state.continuous[key]
+        try:
+            if state.last is not None and state.last["key"] == key:
+                outcome = state.last
+                run_seconds = decimation_seconds = 0.0
+            else:
+                outcome = tab_run(package, scenario, controls, values, step, stop)
+                state.last = kept_of(outcome)
+                run_seconds, decimation_seconds = outcome["run_seconds"], outcome["decimation_seconds"]
+            continuous = None
+            if "continuous" in shown and has_paper_plant(package):
+                if key not in state.continuous:
+                    state.continuous = {key: continuous_traces(package, scenario, parameters, stop)}
+                continuous = state.continuous[key]
+        except Exception as error:  # anything but an FMU failure (which run_once reports): said, not raised
+            print(f"ehsfmu app: run failed: {type(error).__name__}: {error}", file=sys.stderr, flush=True)
+            status = html.Div(f"the run failed: {type(error).__name__}: {_cut(str(error))} — the plot shows the "
+                              "last good run", className="failure", id="failure")
+            return (no_update, no_update, status, no_update, refusals, "", "", pins_text)
         failure = outcome["failure"]
         built = time.perf_counter()
-        fig = figure(outcome["traces"], state.pins, "estimate" in (show or []), continuous,
+        fig = figure(outcome["traces"], state.pins, "estimate" in shown, continuous,
                      failure[1] if failure else None)
         figure_seconds = time.perf_counter() - built
         if failure:
-            rows = len(outcome["result"])
-            status = html.Div(f"FMU failure at t = {failure[1]:.6g} s: {failure[0]} — the {rows} rows up to it "
-                              "are drawn", className="failure", id="failure")
+            status = html.Div(f"FMU failure at t = {failure[1]:.6g} s: {failure[0]} — the {outcome['rows']} rows up "
+                              "to it are drawn", className="failure", id="failure")
         else:
             status = html.Div(f"{names[package]}, scenario {scenario}, {round(stop / step)} steps of {step:g} s"
                               + (f"; changed: {', '.join(f'{k} = {_text(v)}' for k, v in parameters.items())}"
@@ -685,13 +778,54 @@ def _add_redraw_callbacks(app, names: dict[str, str]) -> None:
     @app.callback(Output("pins-version", "data"), Input("pin", "n_clicks"), Input("clear-pins", "n_clicks"),
                   State("pins-version", "data"), State("session", "data"), prevent_initial_call=True)
     def pin(_pin, _clear, version, sid):
+        from dash import set_props
+
         state = session(sid)
         if ctx.triggered_id == "clear-pins":
             state.pins.clear()
+        elif len(state.pins) >= MAX_PINS:
+            set_props("pin-count", {"children": f"{len(state.pins)} pinned, the most kept: clear them to pin more"})
+            raise dash.exceptions.PreventUpdate
         elif state.last is not None and state.last["traces"]:
             label = ", ".join(f"{k.split('.', 1)[1]}={_text(v)}" for k, v in state.last["parameters"].items())
             state.pins.append({"traces": state.last["traces"], "label": label or "scenario values"})
-        return (version or 0) + 1
+        return (version if isinstance(version, int) and not isinstance(version, bool) else 0) + 1
+
+
+def _posted_key(item) -> object:
+    """The parameter name of a pattern-matching id as posted (``{"id": {"type": ..., "key": NAME}, ...}``)."""
+    identity = item.get("id") if isinstance(item, dict) else None
+    key = identity.get("key") if isinstance(identity, dict) else None
+    return key if isinstance(key, str) else repr(identity)
+
+
+def _cut(text: str, limit: int = 400) -> str:
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+def _refused_redraw(text: str, refusal_count: int) -> tuple:
+    """The redraw's answer to a request the page does not make: the message in the status line, nothing else."""
+    from dash import html, no_update
+
+    return (no_update, no_update, html.Div(text, className="failure", id="refused"), no_update,
+            [no_update] * refusal_count, no_update, no_update, no_update)
+
+
+def served_keys(names: dict[str, str]) -> set[str]:
+    """Every parameter name of every package served (any scenario has the same names)."""
+    return {control.key for package in names for control in package_controls(package, None)}
+
+
+def kept_of(outcome: dict) -> dict:
+    """What a session keeps of a run: all but its rows (export runs it again; the traces are drawn from them)."""
+    return {name: value for name, value in outcome.items() if name != "result"}
+
+
+def rows_of(last: dict):
+    """The rows of a session's last run: run again (a run is deterministic) unless the session kept them."""
+    if "result" in last:
+        return last["result"]
+    return run_once(last["package"], last["scenario"], last["parameters"], last["step"], last["stop"])["result"]
 
 
 def _add_band_callbacks(app) -> None:
@@ -710,6 +844,11 @@ def _add_band_callbacks(app) -> None:
             return True, "run the loop first (the band perturbs the last good run)"
         if not keys:
             return True, "choose the plant parameters to perturb"
+        perturbable = perturbable_keys(state.last["controls"])
+        if not isinstance(keys, list) or not all(isinstance(k, str) and k in perturbable for k in keys):
+            wrong = [k for k in keys if k not in perturbable] if isinstance(keys, list) else [keys]
+            return True, (f"refused: {', '.join(_shown(k) for k in wrong[:5])} is not a Real plant parameter of "
+                          "the package shown")
         try:
             draws = band_setting("draws N", draws, int, 1, 1000)
             fraction = band_setting("P [%]", percent, float, 0.0, 100.0, open_ends=True) / 100.0
@@ -778,7 +917,7 @@ def _add_export_callback(app) -> None:
         if ctx.triggered_id in ("export-csv", "export-parquet"):
             suffix = ".csv" if ctx.triggered_id == "export-csv" else ".parquet"
             try:
-                data = run_bytes(last["result"], suffix)
+                data = run_bytes(rows_of(last), suffix)
             except ValueError as error:  # Parquet without pyarrow
                 return no_update, str(error)
             return dcc.send_bytes(data, f"{stem}_{last['scenario']}{suffix}"), ""
@@ -796,15 +935,59 @@ def _add_export_callback(app) -> None:
         return dcc.send_bytes(data, f"{stem}_{name.strip()}.ssp"), ""
 
 
-def serve(packages: list[Path], host: str = "127.0.0.1", port: int = 8050, log=print) -> None:
-    """Serve the page until interrupted; prints its URL first."""
+def report_callback_error(error: Exception):
+    """What a callback raised, said in the page's status line and in one line on stderr (no traceback).
+
+    Dash's global callback error handler: the callback's outputs stay as they were (None is
+    no update) and the server keeps serving. A :class:`RefusedRequest` is a request the page
+    does not make; anything else is a fault of the server's, said as such.
+    """
+    from dash import html, set_props
+
+    if isinstance(error, RefusedRequest):
+        text = f"refused: {_cut(str(error))}"
+    else:
+        text = f"the server could not answer: {type(error).__name__}: {_cut(str(error))}"
+    print(f"ehsfmu app: {text}", file=sys.stderr, flush=True)
+    set_props("status", {"children": html.Div(text, className="failure", id="refused")})
+    return None
+
+
+def _answer_bad_request(error: Exception):
+    """A request that never reached a callback (not one the page makes): 400 and one line, not a traceback.
+
+    HTTP errors (404, 405, ...) keep their own status.
+    """
+    from werkzeug.exceptions import HTTPException
+
+    if isinstance(error, HTTPException):
+        return error
+    text = f"ehsfmu app: not a request of this page: {type(error).__name__}: {_cut(str(error), 200)}"
+    print(text, file=sys.stderr, flush=True)
+    return text + "\n", 400, {"Content-Type": "text/plain; charset=utf-8"}
+
+
+def serve(packages: list[Path], host: str = "127.0.0.1", port: int = 8050, token: str | None = None,
+          log=print) -> None:
+    """Serve the page until interrupted; prints its URL first.
+
+    ``token`` is the one the page requires (:func:`ehsfmu.app.access.page_token` chooses it:
+    None only on a loopback address); the URL printed carries it.
+    """
     import logging
 
+    from .access import install_access_check, is_loopback, page_url
+
+    if token is None and not is_loopback(host):
+        raise ValueError(f"--host {host} serves other machines: the page needs a token there")
     app = create_app(packages)
+    install_access_check(app.server, host, port, token)
     for package in app_packages(packages):  # load before the first request: the first redraw is fast too
         open_system(package, None)
     logging.getLogger("werkzeug").setLevel(logging.ERROR)
-    log(f"ehsfmu app: serving {len(packages)} package(s) on http://{host}:{port}/ (Ctrl-C to stop)")
+    app.logger.setLevel(logging.WARNING)  # Dash's own "running on" line would show the URL without its token
+    where = "" if is_loopback(host) else f" (bound to {host}: anyone who reaches the port needs the token)"
+    log(f"ehsfmu app: serving {len(packages)} package(s) on {page_url(host, port, token)}{where} (Ctrl-C to stop)")
     app.run(host=host, port=port, debug=False)
 
 

@@ -114,16 +114,19 @@ class Control:
 
     def parse(self, value):
         """The value typed or chosen, converted and checked; ``ValueError`` saying the allowed range."""
-        label = f"{self.key} = {value!r}"
+        shown = repr(value)
+        label = f"{self.key} = {shown if len(shown) <= 60 else shown[:59] + '…'}"  # not a megabyte posted back
         if self.type == "Boolean":
             if isinstance(value, bool):
                 return value
-            text = str(value).strip().lower()
+            text = str(value).strip().lower() if isinstance(value, (str, int, float)) else ""
             if text in ("1", "true"):
                 return True
             if text in ("0", "false"):
                 return False
             raise ValueError(f"{label}: allowed true or false")
+        if isinstance(value, bool) or not isinstance(value, (str, int, float)):  # JSON true, a list, null, ...
+            raise ValueError(f"{label} is not a number: allowed {self.allowed}")
         try:
             number = float(str(value).strip()) if not isinstance(value, (int, float)) else float(value)
         except ValueError:
@@ -132,6 +135,8 @@ class Control:
             if not number.is_integer():
                 raise ValueError(f"{label} is not an integer: allowed {self.allowed}")
             number = int(number)
+            if not -2 ** 31 <= number < 2 ** 31:  # an FMI Integer is 32 bits
+                raise ValueError(f"{label} is out of range: allowed {self.allowed}, a 32-bit integer")
             if self.choices and number not in self.choices:
                 raise ValueError(f"{label} is out of range: allowed {self.allowed}")
         bad = math.isnan(number) or (self.finite and math.isinf(number))

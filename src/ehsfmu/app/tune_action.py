@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from ..studies.tuning import DEFAULT_DRAWS as TUNE_DRAWS
 from ..studies.tuning import DEFAULT_TRIALS as TUNE_TRIALS
-from .page import _text, band_setting, parse_grid, session
+from .page import MAX_TUNINGS, _sessions, _sessions_lock, _text, band_setting, parse_grid, session
 from .tuner import DEFAULT_DRAWS, DEFAULT_FRACTION, DEFAULT_STOP, DEFAULT_TRIALS, TuneRequest, TuningJob
 
 __all__ = ["tune_section", "tune_request", "progress_text", "start_tune", "poll_tune", "cancel_tune",
@@ -168,14 +168,35 @@ def start_tune(_clicks, ticks, tick_ids, ranges, range_ids, draws, percent, seed
     state = session(sid)
     if state.tuning is not None and state.tuning.running:
         return no_update, "a tuning is running: Cancel it first", no_update
-    ticked = [i["key"] for i, value in zip(tick_ids, ticks) if value]
-    typed = {i["key"]: value for i, value in zip(range_ids, ranges)}
     try:
+        ticked = [key for key, value in zip(_keys(tick_ids), _listed(ticks)) if value]
+        typed = dict(zip(_keys(range_ids), _listed(ranges)))
         request = tune_request(state.last, ticked, typed, draws, percent, seed, trials, stop)
-        state.tuning = TuningJob(request)
+        with _sessions_lock:  # each tuning forks a worker per core: a few at once, over every tab
+            running = sum(1 for other in _sessions.values() if other.tuning is not None and other.tuning.running)
+            if running >= MAX_TUNINGS:
+                raise ValueError(f"{running} tunings are running in other tabs, the most at once on this server: "
+                                 "try again when one has ended")
+            state.tuning = TuningJob(request)
     except (ValueError, OSError) as error:
         return True, "", [html.Div(f"refused: {error}", className="failure")]
     return False, progress_text(state.tuning), []
+
+
+def _listed(values) -> list:
+    """A pattern-matching list as posted, or an empty one if it is not a list."""
+    return values if isinstance(values, list) else []
+
+
+def _keys(ids) -> list[str]:
+    """The parameter names of pattern-matching ids as posted; ``ValueError`` for an id the page does not make."""
+    keys = []
+    for identity in _listed(ids):
+        key = identity.get("key") if isinstance(identity, dict) else None
+        if not isinstance(key, str):
+            raise ValueError(f"{str(identity)[:60]!r} is not an id of the page's controls")
+        keys.append(key)
+    return keys
 
 
 def poll_tune(_ticks, sid, package, real_ids):
@@ -183,6 +204,7 @@ def poll_tune(_ticks, sid, package, real_ids):
     from dash import no_update
 
     job = session(sid).tuning
+    real_ids = _listed(real_ids)
     unchanged = [no_update] * len(real_ids)
     if job is None:
         return "", no_update, True, unchanged
@@ -192,7 +214,7 @@ def poll_tune(_ticks, sid, package, real_ids):
     ours = package == job.request.ssp
     if job.outcome is not None and job.outcome["feasible"] and ours and not job.applied:
         best = job.outcome["best"]
-        values = [_text(best[i["key"]]) if i["key"] in best else no_update for i in real_ids]
+        values = [_text(best[key]) if key in best else no_update for key in _keys(real_ids)]
         job.applied = True
     return progress_text(job), result_children(job, ours), True, values
 
