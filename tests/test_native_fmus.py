@@ -250,7 +250,7 @@ def test_fmpy_simulates_the_native_fmu_to_the_pythonfmu_fmus_outputs(built, name
     assert runs[1].dtype.names == runs[0].dtype.names and len(runs[1]) == round(stop / 1e-4) + 1
     for column in runs[0].dtype.names:
         assert np.all(np.isfinite(runs[1][column]))
-        np.testing.assert_allclose(runs[1][column], runs[0][column], rtol=1e-12, atol=1e-12, err_msg=column)
+        np.testing.assert_array_equal(runs[1][column], runs[0][column], err_msg=column)  # bit for bit
 
 
 @pytest.mark.parametrize("stem", PACKAGES)
@@ -264,7 +264,7 @@ def test_fmpy_simulate_ssp_runs_every_native_package(built, stem):
     if stem == "EHSForceControl":
         pythonfmu = fmpy_simulate_ssp(str(_package(built, stem, "pythonfmu")), stop_time=0.01, step_size=1e-4)
         for column in pythonfmu.dtype.names:
-            np.testing.assert_allclose(result[column], pythonfmu[column], rtol=1e-12, atol=1e-12, err_msg=column)
+            np.testing.assert_array_equal(result[column], pythonfmu[column], err_msg=column)  # bit for bit
 
 
 @pytest.mark.skipif(not libcosim_available(), reason="libcosimpy is not installed")
@@ -277,12 +277,13 @@ def test_libcosim_runs_the_native_fig3_package_and_matches_the_jacobi_master(bui
     np.testing.assert_array_equal(theirs["time"], ours["time"])
     force, reference = ours["plant.F"][1:], theirs["plant.F"][1:]
     assert np.sqrt(np.mean((force - reference) ** 2)) <= 0.01 * np.sqrt(np.mean(force ** 2))
-    np.testing.assert_allclose(theirs["reference.F_ref"][1:], ours["reference.F_ref"][1:], rtol=1e-12)
+    # the same FMU at the same instants, but libcosim hands it times it keeps in integer nanoseconds: a time
+    # one ulp off ours gives a reference one ulp off (1.9e-16 relative at most, measured), never more
+    np.testing.assert_allclose(theirs["reference.F_ref"][1:], ours["reference.F_ref"][1:], rtol=4.5e-16, atol=0)
     # and libcosim sees the same FMUs in both editions
     pythonfmu = simulate_ssp_libcosim(_package(built, edition="pythonfmu"), "fig3", stop=0.05)
     for column in pythonfmu.dtype.names:
-        np.testing.assert_allclose(theirs[column][:len(pythonfmu)], pythonfmu[column], rtol=1e-12, atol=1e-9,
-                                   err_msg=column)
+        np.testing.assert_array_equal(theirs[column][:len(pythonfmu)], pythonfmu[column], err_msg=column)
 
 
 # --- 4. FMU state, serialization, variable steps ---------------------------------------------
@@ -423,7 +424,7 @@ def test_variable_communication_steps_with_sub_steps_give_the_pythonfmu_fmus_out
         rows.append(np.array(trace))
         fmu.close()
     assert np.all(np.isfinite(rows[1]))
-    np.testing.assert_allclose(rows[1], rows[0], rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(rows[1], rows[0])  # bit for bit
 
 
 # --- 5. no Python: the binaries and a C host -------------------------------------------------

@@ -299,7 +299,7 @@ def test_the_linux_loop_host_reproduces_the_projects_master(loop):
     run = simulate_ssp(package, "fig3", stop=FIG3_STOP)
     after = run["time"] >= ERROR_AFTER - 1e-12
     error = abs(run["reference.F_ref"] - run["plant.F"])[after].max()
-    assert linux["max_error"][1] == pytest.approx(error, rel=1e-9)
+    assert linux["max_error"][1] == error  # the same FMUs in the same order: bit for bit (%.17g reads back exactly)
     assert 1.0 < linux["max_error"][1] < 5.0
     stems = {c.name: Path(c.source).stem for c in read_ssp(package, "fig3").components}
     for component, outputs in WATCHED.items():
@@ -307,7 +307,7 @@ def test_the_linux_loop_host_reproduces_the_projects_master(loop):
         refs = {v.name: v.valueReference for v in description.modelVariables}
         for output in outputs:
             final = run[f"{component}.{output}"][-1]
-            assert linux[f"{component} {refs[output]}"][1] == pytest.approx(final, rel=1e-9, abs=1e-9), output
+            assert linux[f"{component} {refs[output]}"][1] == final, output
 
 
 @pytest.mark.parametrize("platform", CROSS)
