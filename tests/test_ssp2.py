@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -14,6 +15,7 @@ from pathlib import Path
 import pytest
 from lxml import etree
 
+from ehsfmu.build import SSP1_COPIES
 from ehsfmu.cosim.ssp import NS, SSP2_TYPES, SspError, pack_ssp, read_ssp
 
 pytestmark = pytest.mark.fmu
@@ -118,7 +120,7 @@ def test_read_ssp_gives_the_same_description_for_the_ssp2_and_the_ssp1_package(b
 
 # --- packing --------------------------------------------------------------------------------
 
-def test_pack_ssp_chooses_the_version_by_the_fmus_and_refuses_ssp1_for_fmi3(built, root, tmp_path):
+def test_pack_ssp_chooses_the_version_by_the_fmus_and_packs_fmi3_as_ssp1_when_asked(built, root, tmp_path):
     ssd = root / "ssp" / "EHSForceControl.ssd"
     for folder, version in (("fmi3", "2.0"), ("native", "1.0"), ("", "1.0")):
         fmu_dir = built / "fmus" / folder
@@ -127,12 +129,44 @@ def test_pack_ssp_chooses_the_version_by_the_fmus_and_refuses_ssp1_for_fmi3(buil
         package = pack_ssp(ssd, fmu_dir, tmp_path / f"auto_{folder or 'pythonfmu'}.ssp")
         assert _members(package)["SystemStructure.ssd"].get("version") == version, folder
     if (built / "fmus" / "fmi3" / "EHSPlant.fmu").is_file():
-        with pytest.raises(SspError, match=r"SSP 1.0 does not define FMI 3.0 components \(DisturbanceSource.fmu, "
-                                           r"EHSPlant.fmu, ForceReference.fmu, HOSMCController.fmu\)"):
-            pack_ssp(ssd, built / "fmus" / "fmi3", tmp_path / "one.ssp", version="1.0")
-        assert not (tmp_path / "one.ssp").exists()
+        # asked for SSP 1.0, the FMI 3.0 FMUs come with the SSP 1.0 files as written (Real for Float64)
+        one = pack_ssp(ssd, built / "fmus" / "fmi3", tmp_path / "one.ssp", version="1.0")
+        with zipfile.ZipFile(one) as archive:
+            assert archive.read("SystemStructure.ssd") == ssd.read_bytes()
+            assert archive.read("resources/fig3/HOSMC.ssv") == (root / "ssp" / "fig3" / "HOSMC.ssv").read_bytes()
+            assert _fmu_types(one, "resources/EHSPlant.fmu")[0] == "3.0"
     with pytest.raises(SspError, match="SSP version '3.0' is not one of 1.0, 2.0"):
         pack_ssp(ssd, built / "fmus", tmp_path / "three.ssp", version="3.0")
+
+
+def test_pack_ssp_refuses_ssp1_for_an_fmi3_variable_type_ssp1_cannot_name(built, fmi3, root, tmp_path):
+    """A Float32 variable has no SSP 1.0 type: as SSP 1.0 it is refused, typed or not; as SSP 2.0 it is a mismatch."""
+    fmu_dir = built / "fmus" / "fmi3"
+    narrowed = tmp_path / "fmus"
+    shutil.copytree(fmu_dir, narrowed)
+    controller = narrowed / "HOSMCController.fmu"
+    with zipfile.ZipFile(fmu_dir / "HOSMCController.fmu") as source, zipfile.ZipFile(controller, "w") as target:
+        for item in source.infolist():
+            data = source.read(item)
+            if item.filename == "modelDescription.xml":
+                assert b'<Float64 name="Vmax"' in data
+                data = data.replace(b'<Float64 name="Vmax"', b'<Float32 name="Vmax"')
+            target.writestr(item, data)
+    ssd = root / "ssp" / "EHSForceControl.ssd"
+    untyped = tmp_path / "untyped" / "EHSForceControl.ssd"
+    untyped.parent.mkdir()
+    untyped.write_text(ssd.read_text().replace(
+        '<ssd:Connector name="Vmax" kind="parameter"><ssc:Real unit="V"/></ssd:Connector>',
+        '<ssd:Connector name="Vmax" kind="parameter"/>', 1))
+    for source in (ssd, untyped):
+        with pytest.raises(SspError, match=re.escape(
+                "connector controller.Vmax: its variable in HOSMCController.fmu is Float32 (FMI 3.0), which SSP 1.0 "
+                "has no type for: pack it as SSP 2.0")):
+            pack_ssp(source, narrowed, tmp_path / "one.ssp", version="1.0")
+    assert not (tmp_path / "one.ssp").exists()
+    with pytest.raises(SspError, match=re.escape("connector controller.Vmax is Float64 in SSP 2.0, but its variable in "
+                                                 "HOSMCController.fmu is Float32 (FMI 3.0)")):
+        pack_ssp(ssd, narrowed, tmp_path / "two.ssp")
 
 
 def test_ssp2_packages_of_fmi2_fmus_read_and_run_as_their_ssp1_packages(built, root, tmp_path):
@@ -235,6 +269,10 @@ def test_libcosim_refuses_the_ssp2_packages_in_one_line_and_runs_the_ssp1_ones(b
     refused = simulate(fmi3 / "EHSForceControl.ssp")
     assert refused.returncode == 1 and refused.stderr.count("\n") == 1, refused.stderr[-2000:]
     assert "libcosim cannot load the package: A valid connector type was not found!" in refused.stderr
+    # the SSP 1.0 copy passes its SSP reader; its FMI Library then refuses the FMI 3.0 FMUs
+    refused = simulate(built / "ssp" / SSP1_COPIES["fmi3"] / "EHSForceControl.ssp")
+    assert refused.returncode == 1 and refused.stderr.count("\n") == 1, refused.stderr[-2000:]
+    assert "libcosim cannot load the package: Unsupported feature: Unsupported FMI version for FMU" in refused.stderr
     assert simulate(built / "ssp" / "native" / "EHSForceControl.ssp").returncode == 0
 
 

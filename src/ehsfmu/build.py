@@ -8,6 +8,10 @@
   and FMI 3.0 into ``fmus/fmi3/``, each with the same packages in ``ssp/native/`` and
   ``ssp/fmi3/``: the same SSDs, only the FMU files differ, and the packages of FMI 3.0
   FMUs are SSP 2.0 (:func:`ehsfmu.cosim.ssp.pack_ssp` chooses the version by the FMUs);
+- SSP 1.0 copies of the FMI 3.0 packages in ``ssp/fmi3/ssp1/`` (:data:`SSP1_COPIES`): SSP
+  2.0 is the version that defines FMI 3.0 components, but several engines that load
+  FMI 3.0 FMUs read SSP 1.0 only, or (OMSimulator) only SSP 1.0's type names. They sit
+  below ``ssp/fmi3/`` so that a scan of ``ssp/fmi3/*.ssp`` finds one package per system;
 - the cross-check reference results (:mod:`ehsfmu.fmi.crosscheck`) into ``fmus/cross-check/``.
 
 Without a C compiler the native editions are left out with a warning.
@@ -24,10 +28,15 @@ from .fmi.crosscheck import write_cross_check
 from .fmi.native_edition import build_native_editions, find_compiler
 from .fmi.pythonfmu_edition import FMU_SCRIPTS, build_fmu, compile_status_layer
 
-__all__ = ["build_all", "EDITIONS"]
+__all__ = ["build_all", "EDITIONS", "SSP1_COPIES"]
 
 #: Folder of each edition's FMUs (under ``fmus/``) and packages (under ``ssp/``), by edition name.
 EDITIONS = {"pythonfmu": "", "native": "native", "fmi3": "fmi3"}
+
+#: Folder (under ``ssp/``) of the SSP 1.0 copies of an edition's packages, for the editions whose
+#: packages are SSP 2.0: the same SSD and SSVs byte for byte as the FMI 2.0 packages, the same FMUs
+#: as the SSP 2.0 packages, and the same file names as both.
+SSP1_COPIES = {"fmi3": Path(EDITIONS["fmi3"]) / "ssp1"}
 
 
 def build_all(root: Path, fmus_only: bool = False, out: Path | None = None, status_layer: bool = True,
@@ -50,11 +59,16 @@ def build_all(root: Path, fmus_only: bool = False, out: Path | None = None, stat
         editions = ["pythonfmu", *(_build_native(fmu_dir, native_built) if native else [])]
         built = [*pythonfmu.result(), *native_built, *cross_check.result()]
     if not fmus_only:
+        ssds = sorted((root / "ssp").glob("*.ssd"))
         for edition in editions:
-            target = ssp_dir / EDITIONS[edition]
-            target.mkdir(parents=True, exist_ok=True)
-            for ssd in sorted((root / "ssp").glob("*.ssd")):
-                built.append(pack_ssp(ssd, fmu_dir / EDITIONS[edition], target / ssd.with_suffix(".ssp").name))
+            packages = [(ssp_dir / EDITIONS[edition], None)]
+            if edition in SSP1_COPIES:
+                packages.append((ssp_dir / SSP1_COPIES[edition], "1.0"))
+            for target, version in packages:
+                target.mkdir(parents=True, exist_ok=True)
+                for ssd in ssds:
+                    built.append(pack_ssp(ssd, fmu_dir / EDITIONS[edition], target / ssd.with_suffix(".ssp").name,
+                                          version=version))
     return built
 
 

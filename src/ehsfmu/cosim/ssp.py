@@ -9,7 +9,10 @@ its types (``Float64``, ``Int32``, ...), keeps the SSP 1.0 namespaces
 (``http://ssp-standard.org/SSP1/...``) and accepts every SSP 1.0 file. The project's
 SSDs and SSVs are written in SSP 1.0; :func:`pack_ssp` packs a package of FMI 3.0 FMUs
 as SSP 2.0 (version ``2.0``, ``Float64`` for ``Real``, ``Int32`` for ``Integer``) and
-all others as SSP 1.0, which every engine we know reads.
+all others as SSP 1.0, which every engine we know reads. Asked for SSP 1.0, it also packs
+FMI 3.0 FMUs, with the SSP 1.0 files unchanged (``Real`` connectors carry ``Float64``
+variables): a copy for the engines that load FMI 3.0 FMUs but read only SSP 1.0, or
+only SSP 1.0's type names.
 
 Reading an SSP 1.0 package goes through fmpy's SSD reader, which validates the SSD and
 every referenced SSV against the SSP 1.0 schemas; fmpy reads no SSP 2.0, whose SSD and
@@ -17,8 +20,13 @@ SSVs are read here, with a clear error for every element or attribute that is mi
 or unknown where this reader needs it. Either way :func:`read_ssp` returns the same
 :class:`SystemDescription`, with the SSP 1.0 names of the types that have one (a
 ``Float64`` connector is ``Real``, an ``Int32`` one ``Integer``). The few things fmpy
-does not keep (the default experiment, the fixed step of the
-``osp:FixedStepAlgorithm`` annotation, connector types) are read here.
+does not keep (the default experiment, the fixed step, connector types) are read here.
+
+The fixed step is a tool annotation, as SSP 1.0 has no field for it: Open Simulation
+Platform's ``osp:FixedStepAlgorithm`` (in the default experiment, what libcosim reads) or
+OpenModelica's ``oms:FixedStepMaster`` (on the system, what OMSimulator reads; it
+takes the kind of system, a fixed-step master, only from there). The project's SSDs carry
+both with the same step; where a package has both, the first is read (libcosim's).
 
 Scenarios: every folder ``resources/<scenario>/`` of the package is a scenario, with
 one parameter set per component, named after what it parameterizes
@@ -32,6 +40,7 @@ the SSP standard defines.
 """
 from __future__ import annotations
 
+import math
 import os
 import zipfile
 from dataclasses import dataclass, field
@@ -39,14 +48,18 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 __all__ = ["SspError", "Connection", "Component", "SystemDescription", "SSP_VERSIONS", "SSP2_TYPES",
-           "pack_ssp", "read_ssp", "read_parameter_file"]
+           "OMS_ANNOTATION_TYPE", "pack_ssp", "read_ssp", "read_parameter_file"]
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "https://opensimulationplatform.com/xsd/OspSystemStructure",
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
+
+#: The ``type`` of OpenModelica's annotations (OMSimulator's ``org.openmodelica``).
+OMS_ANNOTATION_TYPE = "org.openmodelica"
 
 #: The SSP versions this module packs and reads.
 SSP_VERSIONS = ("1.0", "2.0")
@@ -65,7 +78,9 @@ _TYPES = {"1.0": ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary
 _KINDS = ("input", "output", "inout", "parameter", "calculatedParameter", "unspecified", "structuralParameter",
           "constant", "local")
 
-for _prefix, _uri in NS.items():  # the standard's prefixes in the packages written here
+# the SSDs' own prefixes in the packages rewritten here: OMSimulator matches the qualified names
+# (ssd:System, oms:FixedStepMaster) as written, not the namespaces
+for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 
 
@@ -139,12 +154,16 @@ def pack_ssp(ssd: Path, fmu_dir: Path, target: Path, version: str | None = None)
         SSP version of the package. By default SSP 2.0 if an FMU is an FMI 3.0 FMU (SSP
         1.0 does not define them), else SSP 1.0. For SSP 2.0 the SSD and the SSVs are
         written with version ``2.0`` and the SSP 2.0 names of their types (``SSP2_TYPES``).
+        SSP 1.0 packs the SSD and the SSVs byte for byte whatever the FMUs: with FMI 3.0
+        FMUs that is a copy for engines that read SSP 1.0 only, whose connector types
+        are the SSP 1.0 names of the variables' types (``Real`` for ``Float64``).
 
     Raises
     ------
     SspError
-        If an FMU is missing, the version is unknown or cannot hold the FMUs, or a
-        connector's type is not its FMU variable's type in that version.
+        If an FMU is missing, the version is unknown, an FMI 3.0 variable behind a
+        connector has a type SSP 1.0 cannot name (SSP 1.0 only), or a connector's type
+        is not its FMU variable's type in that version.
     """
     root = ET.parse(ssd).getroot()
     sources = sorted({c.get("source") for c in root.iter(f"{{{NS['ssd']}}}Component")})
@@ -158,9 +177,6 @@ def pack_ssp(ssd: Path, fmu_dir: Path, target: Path, version: str | None = None)
     version = ("2.0" if fmi3 else "1.0") if version is None else version
     if version not in SSP_VERSIONS:
         raise SspError(f"{ssd.name}: SSP version {version!r} is not one of {', '.join(SSP_VERSIONS)}")
-    if version == "1.0" and fmi3:
-        raise SspError(f"{ssd.name}: SSP 1.0 does not define FMI 3.0 components ({', '.join(fmi3)}): "
-                       "pack them as SSP 2.0")
     if version == "2.0":
         _as_ssp2(root, {"ssc": ("Real", "Integer")})
     _check_connector_types(ssd.name, root, variables, version)
@@ -219,17 +235,29 @@ def _fmu_variables(fmu: Path) -> tuple[str, dict[str, str]]:
 
 
 def _check_connector_types(ssd_name: str, root: ET.Element, variables: dict, version: str) -> None:
-    """Every typed connector of a component carries its FMU variable's type, named as in SSP ``version``."""
+    """Every typed connector of a component carries its FMU variable's type, named as in SSP ``version``.
+
+    In SSP 1.0 a connector of an FMI 3.0 variable carries the SSP 1.0 type of the same value
+    space (``Real`` for ``Float64``, ``Integer`` for ``Int32``); a variable whose type has no
+    SSP 1.0 twin (``Float32``, ``UInt8``, ...) cannot be a connector there, typed or not.
+    """
     for component in root.iter(f"{{{NS['ssd']}}}Component"):
         fmi_version, types = variables[component.get("source")]
+        fmi3 = fmi_version.startswith("3.")
         for connector in component.findall("ssd:Connectors/ssd:Connector", NS):
             name = connector.get("name")
             declared = _connector_type(connector, version)
             if name not in types:
                 raise SspError(f"{ssd_name}: connector {component.get('name')}.{name} has no variable "
                                f"in {Path(component.get('source')).name}")
-            expected = types[name] if fmi_version.startswith("3.") or version == "1.0" else \
-                SSP2_TYPES.get(types[name], types[name])
+            if version == "2.0":
+                expected = types[name] if fmi3 else SSP2_TYPES.get(types[name], types[name])
+            else:
+                expected = _SSP1_NAMES.get(types[name], types[name]) if fmi3 else types[name]
+                if expected not in _TYPES["1.0"]:
+                    raise SspError(f"{ssd_name}: connector {component.get('name')}.{name}: its variable in "
+                                   f"{Path(component.get('source')).name} is {types[name]} (FMI {fmi_version}), "
+                                   "which SSP 1.0 has no type for: pack it as SSP 2.0")
             if declared is not None and declared != expected:
                 raise SspError(f"{ssd_name}: connector {component.get('name')}.{name} is {declared} in SSP "
                                f"{version}, but its variable in {Path(component.get('source')).name} is "
@@ -367,7 +395,7 @@ def read_ssp(path: str | Path, scenario: str | None = None) -> SystemDescription
     known = {c.name: c for c in components}
     connections = [_connection(path, element, known)
                    for element in system.findall("ssd:Connections/ssd:Connection", NS)]
-    start, stop, step = _default_experiment(root)
+    start, stop, step = _default_experiment(path, root)
     return SystemDescription(path=path, name=name or system.get("name"), components=components,
                              connections=connections, start_time=start, stop_time=stop, step_size=step,
                              scenario=chosen, scenarios=scenarios)
@@ -466,17 +494,51 @@ def _connection(path: Path, element: ET.Element, known: dict[str, Component]) ->
     return connection
 
 
-def _default_experiment(root: ET.Element) -> tuple[float, float | None, float | None]:
-    """Start time, stop time and fixed step of the SSD's DefaultExperiment (0, None, None without one)."""
+def _default_experiment(path: Path, root: ET.Element) -> tuple[float, float | None, float | None]:
+    """Start time, stop time (0, None without a DefaultExperiment) and fixed step (None without one) of the SSD.
+
+    The step is that of the ``osp:FixedStepAlgorithm`` annotation of the DefaultExperiment or,
+    without one, of the system's ``oms:FixedStepMaster`` (see the module docstring).
+    """
     experiment = root.find("ssd:DefaultExperiment", NS)
-    start, stop, step = 0.0, None, None
+    start, stop = 0.0, None
     if experiment is not None:
         start = float(experiment.get("startTime", 0.0))
         stop = float(experiment.get("stopTime")) if experiment.get("stopTime") else None
-        fixed = experiment.find(".//osp:FixedStepAlgorithm", NS)
-        if fixed is not None and fixed.get("baseStepSize"):
-            step = float(fixed.get("baseStepSize"))
-    return start, stop, step
+    osp = experiment.find(".//osp:FixedStepAlgorithm", NS) if experiment is not None else None
+    osp_step = _step_attribute(path, osp, "osp:FixedStepAlgorithm", "baseStepSize")
+    if osp_step is not None:
+        return start, stop, osp_step
+    return start, stop, _step_attribute(path, _oms_fixed_step_master(root), "oms:FixedStepMaster", "stepSize")
+
+
+def _step_attribute(path: Path, element: ET.Element | None, what: str, attribute: str) -> float | None:
+    """The step ``attribute`` of an annotation's ``element`` in seconds (None without one); a positive number."""
+    text = element.get(attribute) if element is not None else None
+    if not text:
+        return None
+    try:
+        step = float(text)
+    except ValueError:
+        step = math.nan
+    if not (math.isfinite(step) and step > 0.0):
+        raise SspError(f"{path.name}: {what} {attribute}={text!r} is not a positive step in seconds")
+    return step
+
+
+def _oms_fixed_step_master(root: ET.Element) -> ET.Element | None:
+    """The ``oms:FixedStepMaster`` element of an SSD's top system (None without one), where OMSimulator reads it.
+
+    OMSimulator reads the kind of a system and its master's step from the system's
+    ``ssd:Annotations``: its first ``ssc:Annotation``, of type ``org.openmodelica``, holding
+    ``oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster`` (``description="oms-ma"``,
+    ``stepSize``; OMSimulator's ``Model::getSystemType`` and
+    ``SystemWC::importFromSSD_SimulationInformation``).
+    """
+    annotation = root.find("ssd:System/ssd:Annotations/ssc:Annotation", NS)
+    if annotation is None or annotation.get("type") != OMS_ANNOTATION_TYPE:
+        return None
+    return annotation.find("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", NS)
 
 
 def _check_ssd_2(path: Path, root: ET.Element) -> str:
