@@ -61,15 +61,17 @@ def _fmi_version_and_types(fmu: bytes) -> tuple[str, dict[str, str]]:
 def test_build_writes_one_ssp1_copy_per_fmi3_package_below_them(root, built, fmi3, copies):
     assert SSP1_COPIES["fmi3"].parent == Path(EDITIONS["fmi3"])  # below ssp/fmi3/, not beside it
     stems = _stems(root)
-    assert len(stems) == 8
+    assert stems == sorted(PACKAGES)
     assert sorted(p.stem for p in copies.glob("*.ssp")) == sorted(p.stem for p in fmi3.glob("*.ssp")) == stems
     # a scan of ssp/fmi3/*.ssp (what --edition fmi3 looks at) finds the SSP 2.0 packages only, one per system
     assert {_members(p)["SystemStructure.ssd"].split(b'version="', 1)[1][:3] for p in fmi3.glob("*.ssp")} == {b"2.0"}
 
 
-@pytest.mark.parametrize("stem", ["EHSForceControl", "EHSForceControl_PIOBC", "EHSForceControl_PI",
-                                  "EHSForceControl_Sampled", "EHSForceControlHF", "EHSForceControlHF_PIOBC",
-                                  "EHSForceControlHF_PI", "EHSForceControlHF_Sampled"])
+PACKAGES = ("EHSForceControl", "EHSForceControl_PIOBC", "EHSForceControl_PI", "EHSForceControl_Sampled",
+            "EHSForceControlHF", "EHSForceControlHF_PIOBC", "EHSForceControlHF_PI", "EHSForceControlHF_Sampled")
+
+
+@pytest.mark.parametrize("stem", PACKAGES)
 def test_an_ssp1_copy_is_valid_ssp1_with_the_fmi3_fmus_and_the_fmi2_packages_ssd_and_ssvs(
         built, fmi3, copies, ssp1_schemas, stem):
     from fmpy.ssp.ssd import read_ssd, read_ssv
@@ -108,7 +110,7 @@ def test_an_ssp1_copy_is_valid_ssp1_with_the_fmi3_fmus_and_the_fmi2_packages_ssd
     assert checked >= 30
 
 
-@pytest.mark.parametrize("stem", ["EHSForceControl", "EHSForceControl_Sampled", "EHSForceControlHF_PIOBC"])
+@pytest.mark.parametrize("stem", PACKAGES)
 def test_an_ssp1_copy_reads_in_every_scenario_as_its_ssp2_twin(fmi3, copies, stem):
     copy = copies / f"{stem}.ssp"
     assert read_ssp(copy).scenarios == list(SCENARIOS)
