@@ -62,7 +62,7 @@ def test_reference_fmu_through_fmpy_simulate(built):
                                                               "omega": 5.0})
     expected = np.array([sine_reference(t, 1000.0, 300.0, 5.0) for t in result["time"]])
     for j, name in enumerate(("F_ref", "dF_ref", "d2F_ref", "d3F_ref")):
-        np.testing.assert_allclose(result[name], expected[:, j], rtol=1e-12, atol=1e-9)
+        np.testing.assert_array_equal(result[name], expected[:, j], err_msg=name)  # the same Python model
 
 
 def test_plant_fmu_through_fmpy_equals_the_pure_model(built):
@@ -75,6 +75,7 @@ def test_plant_fmu_through_fmpy_equals_the_pure_model(built):
     for _ in range(len(result) - 1):
         model.advance(1e-4, 1.5)
         forces.append(model.outputs()["F"])
+    # fmpy steps by differences of its time grid, not by exactly 1e-4: rounding apart, the same model
     np.testing.assert_allclose(result["F"], forces, rtol=1e-12, atol=1e-9)
 
 

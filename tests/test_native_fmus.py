@@ -155,13 +155,12 @@ def _run(package, scenario, **options):
 
 
 def _assert_alike(pythonfmu, native):
-    """Same columns and times; plant.F within 1e-6 N, every other connector within 1e-9 of its peak."""
+    """Same columns, times and values, bit for bit (docs/editions.md: the editions are bit-identical)."""
     assert native.dtype.names == pythonfmu.dtype.names
     np.testing.assert_array_equal(native["time"], pythonfmu["time"])
-    assert np.abs(native["plant.F"] - pythonfmu["plant.F"]).max() <= 1e-6
     for column in pythonfmu.dtype.names[1:]:
-        scale = max(1.0, np.abs(pythonfmu[column]).max())
-        assert np.abs(native[column] - pythonfmu[column]).max() <= 1e-9 * scale, column
+        np.testing.assert_array_equal(native[column], pythonfmu[column], err_msg=column)
+    assert native.tobytes() == pythonfmu.tobytes()
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
