@@ -22,6 +22,9 @@ class EHSPlant(Fmi2Slave):
     def setup_experiment(self, start_time, stop_time, tolerance):
         self.plant.setup(start_time)
 
+    def enter_initialization_mode(self):
+        self.plant.enter_initialization()
+
     def exit_initialization_mode(self):
         self.plant.initialize()
 

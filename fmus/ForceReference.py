@@ -22,6 +22,9 @@ class ForceReference(Fmi2Slave):
     def setup_experiment(self, start_time, stop_time, tolerance):
         self.source.setup(start_time)
 
+    def enter_initialization_mode(self):
+        self.source.enter_initialization()
+
     def exit_initialization_mode(self):
         self.source.initialize()
 

@@ -30,6 +30,9 @@ class PIOBCController(Fmi2Slave):
     def setup_experiment(self, start_time, stop_time, tolerance):
         self.controller.setup(start_time)
 
+    def enter_initialization_mode(self):
+        self.controller.enter_initialization()
+
     def exit_initialization_mode(self):
         self.controller.initialize()
 

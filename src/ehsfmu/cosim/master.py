@@ -30,8 +30,9 @@ Algorithms (per communication step :math:`t_k \to t_{k+1}`):
 ``jacobi``
     All inputs are set from the outputs at :math:`t_k`, then all components step.
 
-Initialization follows the same order: each component leaves initialization mode
-after its inputs have been set from the outputs of the components before it.
+Initialization is FMI's ordinary sequence: every component enters initialization mode
+and gets its parameters, inputs are set from the outputs read in initialization mode in
+the Gauss-Seidel order, then every component leaves initialization mode.
 """
 from __future__ import annotations
 
@@ -468,7 +469,14 @@ class CoSimulation:
         return instances
 
     def _initialize(self, instances: dict, order: list[str], row: np.ndarray, grid: TimeGrid) -> list:
-        """Phase 2: parameters, initialization mode in stepping order; the loop's plan per component.
+        """Phase 2: the FMI initialization sequence; the loop's plan per component.
+
+        Every instance enters initialization mode and gets its parameters; then, component
+        after component in the Gauss-Seidel order (a topological order of the connections,
+        whatever the algorithm), its inputs are set from the outputs read in initialization
+        mode of the components before it, and its own outputs are read there (the FMUs
+        compute them from their inputs and parameters); then every instance leaves
+        initialization mode and the outputs at the start time are read.
 
         A plan is ``(instance, direct, scaled)``: the connections into the instance as
         (target, source) columns, and those with a factor or offset as
@@ -483,20 +491,43 @@ class CoSimulation:
             instance.bind()
             self._call(instance, t0, "enterInitializationMode", instance.enter_initialization, t0, grid.stop)
             self._apply_parameters(instance, t0)
+        unreadable = {}  # instance name: why its outputs could not be read in initialization mode
         for instance in instances.values():
             if instance.n_in:
                 self._status(instance, t0, "getReal", instance.get_inputs())
-            self._status(instance, t0, "getReal", instance.get_outputs())
-        for name in order:
+            self._initial_outputs(instance, t0, unreadable)
+        # an output computed in initialization mode depends at most on inputs from earlier in a topological
+        # order (the InitialUnknowns of the project's FMUs): one pass in that order gives consistent values
+        for name in gauss_seidel_order(self.system):
             instance = instances[name]
             for target, source, factor, offset in feeds[name]:
                 row[target] = factor * row[source] + offset
             if instance.n_in:
                 self._status(instance, t0, "setReal", instance.set_inputs())
+            self._initial_outputs(instance, t0, unreadable)
+        for name in order:
+            instance = instances[name]
             self._call(instance, t0, "exitInitializationMode", instance.exit_initialization)
-            self._status(instance, t0, "getReal", instance.get_outputs())
+        for name, detail in unreadable.items():  # initialization ended well, yet an output was refused before
+            raise CoSimulationError(f"{name} failed in getReal in initialization mode at t = {t0:.6g} s: {detail}",
+                                    component=name, time=t0)
+        for name in order:
+            self._status(instances[name], t0, "getReal", instances[name].get_outputs())
         return [(instances[n], [(t, s) for t, s, f, o in feeds[n] if f == 1.0 and o == 0.0],
                  [(t, s, f, o) for t, s, f, o in feeds[n] if not (f == 1.0 and o == 0.0)]) for n in order]
+
+    def _initial_outputs(self, instance, t0: float, unreadable: dict) -> None:
+        """Read ``instance``'s outputs in initialization mode; a refusal goes into ``unreadable``.
+
+        An FMU refuses them for the reason its exitInitializationMode then fails with (a
+        parameter out of range, for the project's FMUs): the run stops there, at the call
+        the standard gives that failure to, with the FMU's message. Only if every FMU then
+        leaves initialization is the refused read itself the error.
+        """
+        try:
+            self._status(instance, t0, "getReal", instance.get_outputs())
+        except CoSimulationError as error:
+            unreadable.setdefault(instance.name, str(error).split(": ", 1)[-1])
 
     def _step_loop(self, plans, gauss_seidel: bool, row, block, grid: TimeGrid, sinks, progress) -> None:
         """Phase 3: the communication steps; rows go to ``sinks`` a block at a time.

@@ -29,6 +29,12 @@ logged during the call:
 Without the layer (pythonfmu's binary alone) the same messages are logged, and a
 refused doStep returns fmi2Discard.
 
+In initialization mode (from fmi2EnterInitializationMode to fmi2ExitInitializationMode) a
+get of an output returns what the end of initialization would give with the current
+inputs and parameters (:meth:`FmuVariables.enter_initialization`), as the native edition
+does: an importer may read the outputs there to set other FMUs' inputs before any FMU
+leaves initialization. A parameter out of range is then an fmi2Error of the get.
+
 Every adapter script ends with :func:`release_shipped_package`, so that several pythonfmu
 FMUs load in one process, each with the copy of the package it ships.
 """
@@ -69,6 +75,10 @@ class FmuVariables:
         self.initialized = False
         #: (step size, inputs, model state) of the last discarded step, until a step succeeds.
         self.discarded: tuple | None = None
+        #: In initialization mode: ``initial_outputs()`` of the slave's life cycle, and the last values it
+        #: gave with what they were computed from (:meth:`enter_initialization`); None otherwise.
+        self._initial_outputs = None
+        self._initial_values: tuple | None = None
 
     def interface(self, interface) -> None:
         """Register the signals, then the parameters, of an :class:`~ehsfmu.models.interfaces.Interface`."""
@@ -119,11 +129,15 @@ class FmuVariables:
         After the first call the parameters are fixed: later sets are refused with a message.
         """
         self.initialized = True
+        return self.parameter_set(cls)
+
+    def parameter_set(self, cls):
+        """The dataclass ``cls`` with the current parameter values (validated), leaving them settable."""
         kwargs = {}
         for f in fields(cls):
             nested = f.default_factory() if callable(f.default_factory) else None
             if is_dataclass(nested):
-                kwargs[f.name] = self.build(type(nested))
+                kwargs[f.name] = self.parameter_set(type(nested))
             else:
                 kwargs[f.name] = self.values[f.name]
         return cls(**kwargs)
@@ -144,13 +158,70 @@ class FmuVariables:
             else:
                 getters[reference] = partial(getattr, slave, variable.name)
                 setters[reference] = partial(setattr, slave, variable.name)
-        slave.get_real = lambda references: [getters[r]() for r in references]
+        outputs = {reference: variable.name for reference, variable in slave.vars.items()
+                   if variable.name in self.output_names}
+
+        def get_real(references):
+            return [getters[r]() for r in references]
+
+        def get_real_in_initialization(references):
+            if not any(r in outputs for r in references):
+                return get_real(references)
+            values = self._initialization_outputs()
+            if values is None:  # logged as an error: the call's status
+                return get_real(references)
+            return [values[outputs[r]] if r in outputs else getters[r]() for r in references]
 
         def set_real(references, values):
             for r, value in zip(references, values):
                 setters[r](value)
 
+        self._get_real = {False: get_real, True: get_real_in_initialization}
+        slave.get_real = get_real
         slave.set_real = set_real
+
+    def enter_initialization(self, initial_outputs) -> None:
+        """Initialization mode: a get of an output returns what the end of initialization would give.
+
+        Until :meth:`leave_initialization`, ``slave.get_real`` of an output returns the values of
+        ``initial_outputs()``, computed from the current inputs, parameters and time on a model of
+        its own (nothing of the slave changes: the end of initialization computes the same values
+        again), once per change of them. A failure (a parameter out of range, the model's own
+        checks, an output that is not finite) is logged at error level, the message the end of
+        initialization would log, and the get returns the stored values.
+
+        Parameters
+        ----------
+        initial_outputs : callable
+            ``initial_outputs() -> dict`` of every output's value at the end of initialization;
+            raises what that initialization would raise.
+        """
+        self._initial_outputs, self._initial_values = initial_outputs, None
+        self.slave.get_real = self._get_real[True]
+
+    def leave_initialization(self) -> None:
+        """The end of initialization mode: gets return the slave's own values again."""
+        self._initial_outputs, self._initial_values = None, None
+        self.slave.get_real = self._get_real[False]
+
+    def _initialization_outputs(self) -> dict[str, float] | None:
+        """The outputs of :meth:`enter_initialization` for the current inputs and parameters, or None."""
+        slave = self.slave
+        basis = (tuple(getattr(slave, name) for name in self.inputs), tuple(self.values.items()), self.time)
+        if self._initial_values is not None and self._initial_values[0] == basis:
+            return self._initial_values[1]
+        try:
+            values = self._initial_outputs()
+            overflow = next((f"output {name} = {value!r} is not finite at t = {self.time!r} s (a numerical "
+                             "overflow)" for name, value in values.items() if not math.isfinite(value)), None)
+        except Exception as error:  # no exception may reach pythonfmu (module docstring)
+            overflow = failure_message(error)
+        if overflow is not None:
+            self._initial_values = None
+            self.slave.log(f"the outputs cannot be computed in initialization mode: {overflow}", Fmi2Status.error)
+            return None
+        self._initial_values = (basis, values)
+        return values
 
     def install_state(self, holder, names: tuple[str, ...]) -> None:
         """Make fmi2GetFMUstate/fmi2SetFMUstate save and restore everything a step depends on.
@@ -376,7 +447,20 @@ class TimeSignal:
     def setup(self, start_time: float) -> None:
         self.variables.time = start_time
 
+    def enter_initialization(self) -> None:
+        self.variables.enter_initialization(self._initial_outputs)
+
+    def _initial_outputs(self) -> dict[str, float]:
+        """What :meth:`initialize` would publish, leaving the slave as it is."""
+        saved = self.variables.outputs()
+        try:
+            self._publish(self.variables.time, self.variables.parameter_set(self.parameters))
+            return self.variables.outputs()
+        finally:
+            self.variables.restore_outputs(saved)
+
     def initialize(self) -> None:
+        self.variables.leave_initialization()
         outputs = self.variables.outputs()
         try:
             self.params = self.variables.build(self.parameters)
@@ -394,8 +478,10 @@ class TimeSignal:
         # the outputs depend on the time and the fixed parameters only: no state to compare
         return self.variables.guarded_step(current_time, step_size, lambda: self._publish(current_time + step_size))
 
-    def _publish(self, time: float) -> None:
-        values = self.signal(time, self.params)  # all or nothing: a failing signal changes no output
+    def _publish(self, time: float, params=None) -> None:
+        """The outputs at ``time`` onto the slave, with the slave's parameters or ``params``."""
+        # all or nothing: a failing signal changes no output
+        values = self.signal(time, self.params if params is None else params)
         for name, value in zip(self.names, values):
             setattr(self.slave, name, value)
 
@@ -419,7 +505,22 @@ class _ModelLife:
     def setup(self, start_time: float) -> None:
         self.variables.time = start_time
 
+    def enter_initialization(self) -> None:
+        self.variables.enter_initialization(self._initial_outputs)
+
+    def _initial_outputs(self) -> dict[str, float]:
+        """What :meth:`initialize` would publish, from a model of its own; the slave is left as it is."""
+        saved_model, saved_outputs = self.model, self.variables.outputs()
+        try:
+            self.model = self.model_class(self.variables.parameter_set(self.parameters))
+            self._publish()
+            return self.variables.outputs()
+        finally:
+            self.model = saved_model
+            self.variables.restore_outputs(saved_outputs)
+
     def initialize(self) -> None:
+        self.variables.leave_initialization()
         outputs = self.variables.outputs()
         try:
             self.model = self.model_class(self.variables.build(self.parameters))

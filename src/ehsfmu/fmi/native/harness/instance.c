@@ -49,6 +49,7 @@ static void set_start_values(Instance *instance)
 void instance_reset(Instance *instance)
 {
     set_start_values(instance);
+    instance->initial_outputs_current = 0;
     instance->progress.phase = PHASE_INSTANTIATED;
     instance->progress.parameters_fixed = 0;
     instance->progress.initialization_failed = 0;
@@ -132,23 +133,25 @@ Status instance_setup(Instance *instance, double start_time, int stop_defined, d
 Status instance_enter_initialization(Instance *instance)
 {
     instance->progress.phase = PHASE_INITIALIZATION;
+    instance->initial_outputs_current = 0;
     return STATUS_OK;
 }
 
-/* The check of ehsfmu.models.parameters.validate for one parameter; 0 and a message if out of range. */
-static int in_range(const Instance *instance, const Variable *variable, char *message, size_t size)
+/* The check of ehsfmu.models.parameters.validate for one parameter of the instance struct `data`; 0 and a
+ * message if out of range. */
+static int in_range(const unsigned char *data, const Variable *variable, char *message, size_t size)
 {
     char text[32];
     if (variable->type == TYPE_BOOLEAN) return 1;
+    const void *place = data + variable->offset;
     if (variable->type == TYPE_INTEGER && variable->choices != NULL) {
-        const int value = *(const int *)value_of(instance, variable);
+        const int value = *(const int *)place;
         for (int k = 0; k < variable->n_choices; k++)
             if (variable->choices[k] == value) return 1;
         snprintf(message, size, "%s = %d is invalid: allowed %s", variable->name, value, variable->allowed);
         return 0;
     }
-    const double value = variable->type == TYPE_REAL ? *(const double *)value_of(instance, variable)
-                                                     : (double)*(const int *)value_of(instance, variable);
+    const double value = variable->type == TYPE_REAL ? *(const double *)place : (double)*(const int *)place;
     int bad = isnan(value) || (variable->finite && isinf(value));
     if (variable->has_low) bad = bad || (variable->low_open ? value <= variable->low : value < variable->low);
     if (variable->has_high) bad = bad || value > variable->high;
@@ -188,27 +191,55 @@ static Status fail_initialization(Instance *instance)
     return STATUS_ERROR;
 }
 
+/* What the end of initialization does to the instance struct `data` (the instance's own, or a copy in
+ * initialization mode): every parameter checked against its range, the model's initialization (its own
+ * checks, its state, its outputs at the FMU's time), every output finite. 0 and the message in
+ * instance->message if a check fails; `data` is then partly initialized. */
+static int initialize_data(Instance *instance, unsigned char *data)
+{
+    const ModelDescriptor *model = instance->model;
+    for (size_t i = 0; i < model->n_variables; i++) {
+        const Variable *variable = &model->variables[i];
+        if (variable->causality == CAUSALITY_PARAMETER &&
+            !in_range(data, variable, instance->message, sizeof instance->message))
+            return 0;
+    }
+    instance->message[0] = '\0';
+    return model->initialize(data, instance->progress.time, instance->message, sizeof instance->message) ==
+               MODEL_OK &&
+           outputs_finite(instance, data, instance->progress.time, instance->message, sizeof instance->message);
+}
+
 Status instance_exit_initialization(Instance *instance)
 {
     const ModelDescriptor *model = instance->model;
     instance->progress.phase = PHASE_STEPPING;
     instance->progress.parameters_fixed = 1;
-    for (size_t i = 0; i < model->n_variables; i++) {
-        const Variable *variable = &model->variables[i];
-        if (variable->causality == CAUSALITY_PARAMETER &&
-            !in_range(instance, variable, instance->message, sizeof instance->message))
-            return fail_initialization(instance);
-    }
+    instance->initial_outputs_current = 0;
     memcpy(instance->backup, instance->data, model->instance_size);
-    instance->message[0] = '\0';
-    if (model->initialize(instance->data, instance->progress.time, instance->message, sizeof instance->message) !=
-            MODEL_OK ||
-        !outputs_finite(instance, instance->data, instance->progress.time, instance->message,
-                        sizeof instance->message)) {
+    if (!initialize_data(instance, instance->data)) {
         memcpy(instance->data, instance->backup, model->instance_size);
         return fail_initialization(instance);
     }
     return STATUS_OK;
+}
+
+/* The instance struct whose outputs a get returns (see instance.h): in initialization mode a copy of the
+ * instance initialized as the end of initialization would (made again only after a change), else the
+ * instance itself. NULL, with the message logged, when that initialization fails. */
+static const unsigned char *outputs_of(Instance *instance)
+{
+    if (instance->progress.phase != PHASE_INITIALIZATION) return instance->data;
+    if (!instance->initial_outputs_current) {
+        memcpy(instance->scratch, instance->data, instance->model->instance_size);
+        if (!initialize_data(instance, instance->scratch)) {
+            instance_log(instance, STATUS_ERROR, "the outputs cannot be computed in initialization mode: %s",
+                         instance->message);
+            return NULL;
+        }
+        instance->initial_outputs_current = 1;
+    }
+    return instance->scratch;
 }
 
 Status instance_terminate(Instance *instance)
@@ -343,12 +374,23 @@ static int settable(Instance *instance, const Variable *variable, const char *va
     return 1;
 }
 
+/* The instance struct that holds the value of `variable` now; `outputs` caches outputs_of for one call. */
+static const unsigned char *holder_of(Instance *instance, const Variable *variable, const unsigned char **outputs)
+{
+    if (variable->causality != CAUSALITY_OUTPUT) return instance->data;
+    if (*outputs == NULL) *outputs = outputs_of(instance);
+    return *outputs;
+}
+
 Status instance_get_real(Instance *instance, const unsigned int references[], size_t n, double values[])
 {
+    const unsigned char *outputs = NULL;
     for (size_t i = 0; i < n; i++) {
         const Variable *variable = lookup(instance, references[i], TYPE_REAL);
         if (variable == NULL) return STATUS_ERROR;
-        values[i] = *(const double *)value_of(instance, variable);
+        const unsigned char *holder = holder_of(instance, variable, &outputs);
+        if (holder == NULL) return STATUS_ERROR;
+        values[i] = *(const double *)(holder + variable->offset);
     }
     return STATUS_OK;
 }
@@ -356,6 +398,7 @@ Status instance_get_real(Instance *instance, const unsigned int references[], si
 Status instance_set_real(Instance *instance, const unsigned int references[], size_t n, const double values[])
 {
     Status status = STATUS_OK;
+    instance->initial_outputs_current = 0;
     for (size_t i = 0; i < n; i++) {
         const Variable *variable = lookup(instance, references[i], TYPE_REAL);
         if (variable == NULL) return STATUS_ERROR;
@@ -381,10 +424,13 @@ static const char *int_text(VariableType type, int value, char buffer[32])
 Status instance_get_int(Instance *instance, VariableType type, const unsigned int references[], size_t n,
                         int values[])
 {
+    const unsigned char *outputs = NULL;
     for (size_t i = 0; i < n; i++) {
         const Variable *variable = lookup(instance, references[i], type);
         if (variable == NULL) return STATUS_ERROR;
-        values[i] = *(const int *)value_of(instance, variable);
+        const unsigned char *holder = holder_of(instance, variable, &outputs);
+        if (holder == NULL) return STATUS_ERROR;
+        values[i] = *(const int *)(holder + variable->offset);
     }
     return STATUS_OK;
 }
@@ -393,6 +439,7 @@ Status instance_set_int(Instance *instance, VariableType type, const unsigned in
                         const int values[])
 {
     Status status = STATUS_OK;
+    instance->initial_outputs_current = 0;
     for (size_t i = 0; i < n; i++) {
         const Variable *variable = lookup(instance, references[i], type);
         if (variable == NULL) return STATUS_ERROR;
@@ -458,6 +505,7 @@ Status instance_set_state(Instance *instance, const void *state, const char *fun
     if (node == NULL) return STATUS_ERROR;
     instance->progress = node->progress;
     memcpy(instance->data, node->data, instance->model->instance_size);
+    instance->initial_outputs_current = 0;
     instance->terminate_requested = 0;
     return STATUS_OK;
 }
@@ -539,6 +587,7 @@ static int valid_model_data(Instance *instance, const Progress *progress, const 
 {
     const ModelDescriptor *model = instance->model;
     memcpy(instance->scratch, data, model->instance_size); /* aligned, and the bytes may be anywhere */
+    instance->initial_outputs_current = 0;                 /* the copy of initialization mode is gone */
     for (size_t i = 0; i < model->n_variables; i++) {
         const Variable *variable = &model->variables[i];
         if (variable->type != TYPE_BOOLEAN) continue;
@@ -551,12 +600,10 @@ static int valid_model_data(Instance *instance, const Progress *progress, const 
         }
     }
     if (!progress->parameters_fixed || progress->initialization_failed) return 1;
-    Instance view = *instance; /* the range checks read the values through an instance */
-    view.data = instance->scratch;
     for (size_t i = 0; i < model->n_variables; i++) {
         const Variable *variable = &model->variables[i];
         if (variable->causality == CAUSALITY_PARAMETER &&
-            !in_range(&view, variable, instance->message, sizeof instance->message)) {
+            !in_range(instance->scratch, variable, instance->message, sizeof instance->message)) {
             instance_log(instance, STATUS_ERROR, "the serialized FMU state of %s is damaged: %s", model->identifier,
                          instance->message);
             return 0;

@@ -25,6 +25,12 @@
  * - a deserialized state is checked like the life cycle it carries: Booleans 0 or 1 and,
  *   once initialized, every parameter in its range and the model's own checks
  *   (its initialization run on a copy);
+ * - in initialization mode the outputs are those the end of initialization would give
+ *   with the current inputs and parameters: a get of an output runs the parameters'
+ *   range checks and the model's initialization on a copy of the instance (once after
+ *   each change), so an importer may read them to set the inputs of other FMUs before
+ *   any FMU leaves initialization; a failure there is an Error with the message the
+ *   end of initialization would log;
  * - messages of status Warning and above always reach the logger, OK messages only
  *   with debug logging on.
  */
@@ -73,7 +79,9 @@ typedef struct {
     Progress progress;
     unsigned char *data;            /* the model's instance struct */
     unsigned char *backup;          /* the instance at the start of the current step */
-    unsigned char *scratch;         /* a copy of a deserialized instance, to check it */
+    unsigned char *scratch;         /* a copy of a deserialized instance, to check it, or of the instance in
+                                       initialization mode, initialized to give its outputs */
+    int initial_outputs_current;    /* scratch holds the initialized copy of the instance's current data */
     int discarded;                  /* the last step was discarded; data equals backup since */
     int step_warned;                /* the model's step warning was logged since initialization */
     double discarded_step;          /* its step size */
