@@ -21,7 +21,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
 from ehsfmu.cosim.instances import log_for, shared_callbacks
-from ehsfmu.cosim.master import gauss_seidel_order, parse_value, simulate_ssp
+from doc_numbers import is_printed_as
+from ehsfmu.cosim.master import CoSimulationError, gauss_seidel_order, parse_value, simulate_ssp
 from ehsfmu.cosim.ssp import read_ssp
 from ehsfmu.fmi.pythonfmu_edition import FMU_SCRIPTS
 
@@ -306,7 +307,8 @@ def test_a_host_running_the_ordinary_sequence_gets_the_masters_result(built, tmp
     step, stop = 1e-4, 0.02
     ours = simulate_ssp(package, "fig3", step=step, stop=stop)
     theirs = _ordinary_host(package, "fig3", step, stop)
-    assert theirs["controller.Vin"][0] != 0.0
+    assert theirs["reference.F_ref"][0] == 1200.0  # docs/fmu-interfaces.md's examples
+    assert is_printed_as(theirs["controller.Vin"][0], "0.0902"), theirs["controller.Vin"][0]
     assert theirs["plant.Vin"][0] == theirs["controller.Vin"][0]  # the plant's first step uses it
     system = read_ssp(package, "fig3")
     position = {name: k for k, name in enumerate(gauss_seidel_order(system))}
@@ -317,3 +319,14 @@ def test_a_host_running_the_ordinary_sequence_gets_the_masters_result(built, tmp
         first = 1 if column in set_before_their_source else 0
         assert _float_bits(theirs[column][first:]) == _float_bits(ours[column][first:]), column
     assert np.abs(theirs["plant.F"]).max() > 1.0  # the plant moved: the comparison is not of zeros
+
+
+@pytest.mark.parametrize("edition", ["pythonfmu", "native", "fmi3"])
+def test_the_master_reports_a_parameter_out_of_range_at_exit_initialization_mode(built, edition):
+    """The FMU refuses the outputs in initialization mode first; the master names the standard's call."""
+    folder = {"pythonfmu": built / "ssp", "native": built / "ssp" / "native", "fmi3": built / "ssp" / "fmi3"}[edition]
+    with pytest.raises(CoSimulationError) as failure:
+        simulate_ssp(folder / "EHSForceControl.ssp", "fig3", {"controller.eps": -1.0}, step=1e-4, stop=1e-3)
+    assert str(failure.value) == ("controller failed in exitInitializationMode at t = 0 s: eps = -1.0 is invalid: "
+                                  "allowed range > 0, finite")
+    assert failure.value.component == "controller"

@@ -6,9 +6,10 @@ output ``initial="exact"`` with start 0: :func:`complete_model_description` adds
 ``UnitDefinitions`` element with the SI base-unit exponents of every unit used, ``unit=``
 on every real variable, and the true model structure:
 
-- every output is computed at the end of initialization, so it is ``initial="calculated"``
-  (no start value) and an ``InitialUnknown`` whose dependencies are the inputs its value
-  after initialization depends on (declared with the interface table,
+- every output is calculated in initialization mode (a get there returns the value the end
+  of initialization gives, :mod:`ehsfmu.fmi.adapter` and the native harness), so it is
+  ``initial="calculated"`` (no start value) and an ``InitialUnknown`` whose dependencies are
+  the inputs its value in initialization mode depends on (declared with the interface table,
   :meth:`ehsfmu.models.interfaces.Interface.initial_inputs`) and the FMU's parameters (all
   of them: conservative, no parameter dependency is hidden);
 - no output depends directly on an input at a communication point (each is computed in

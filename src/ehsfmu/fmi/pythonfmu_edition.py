@@ -3,10 +3,10 @@
 pythonfmu 0.7.0 writes neither units nor output dependencies. After the build the
 model description is completed here: a ``UnitDefinitions`` element with the SI
 base-unit exponents of every unit used, ``unit=`` on every real variable (from the
-parameter dataclasses and the adapters' signal tables), and empty output
-dependencies: no output of these FMUs depends directly on an input, they are all
-computed in ``doStep`` or at the end of initialization (outputs have
-``initial="exact"``, so there are no InitialUnknowns).
+parameter dataclasses and the adapters' signal tables), and the model structure
+(:func:`~ehsfmu.fmi.model_description.complete_model_description`): no output of these
+FMUs depends directly on an input, they are all computed in ``doStep`` and in
+initialization mode (outputs ``initial="calculated"``, each an ``InitialUnknown``).
 
 On Linux the FMU's binary is then the project's FMI status layer
 (``native/fmi2_status_layer.c``, compiled here with the system C compiler), with

@@ -43,6 +43,8 @@ typedef struct {
     size_t instance_size;
     const Variable *variables;
     size_t n_variables;
+    /* At the end of initialization, and in initialization mode on a copy of the instance to give the outputs
+     * a get asks for (instance.h): its result depends on the instance struct and start_time only. */
     ModelStatus (*initialize)(void *instance, double start_time, char *message, size_t size);
     ModelStatus (*step)(void *instance, double time, double step_size, char *message, size_t size);
     /* Optional (NULL: none): 1 with a message when the communication step lies outside the range the
