@@ -1,4 +1,7 @@
-"""Tier 3: the FMI 3.0 packages (ssp/fmi3/, SSP 2.0) through the master equal the native FMI 2.0 and the pythonfmu runs."""
+"""Tier 3: the FMI 3.0 packages (ssp/fmi3/, SSP 2.0) through the master equal the native FMI 2.0 and the pythonfmu runs.
+
+Their SSP 1.0 copies (ssp/fmi3/ssp1/) are tested in ``test_ssp1_copies.py``; here only through the command line.
+"""
 from __future__ import annotations
 
 import subprocess
@@ -7,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from ehsfmu.build import SSP1_COPIES
 from ehsfmu.cosim.master import CoSimulation, CoSimulationError
 
 PACKAGES = ("EHSForceControl", "EHSForceControl_PIOBC", "EHSForceControl_PI", "EHSForceControlHF",
@@ -50,6 +54,8 @@ def test_simulate_on_fmi3_prints_the_native_result_and_reports_bad_values_in_one
     three, two = simulate(fmi3 / "EHSForceControl.ssp"), simulate(built / "ssp" / "native" / "EHSForceControl.ssp")
     assert three.returncode == two.returncode == 0
     assert three.stdout.splitlines()[-1] == two.stdout.splitlines()[-1]
+    copy = simulate(built / "ssp" / SSP1_COPIES["fmi3"] / "EHSForceControl.ssp")  # the same FMUs as SSP 1.0
+    assert copy.returncode == 0 and copy.stdout.splitlines()[-1] == three.stdout.splitlines()[-1], copy.stderr
     bad = simulate(fmi3 / "EHSForceControl.ssp", "--set", "controller.eps=-1")
     assert bad.returncode == 1 and bad.stderr.count("\n") == 1
     assert "controller failed in exitInitializationMode at t = 0 s: eps = -1.0 is invalid: allowed range > 0, finite" \
