@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from ehsfmu.cli import main
-from ehsfmu.studies.tuning import (CHATTER_FACTOR, Bound, Case, TuningError, chatter_limit, default_cases,
-                                   draw_cases, evaluate, parse_bound, reference_need, tune)
+from ehsfmu.studies.tuning import (CHATTER_FACTOR, INFEASIBLE, Bound, Case, TuningError, _population, chatter_limit,
+                                   converged, default_cases, draw_cases, evaluate, parse_bound, reference_need, tune)
 
 pytestmark = pytest.mark.fmu
 
@@ -122,6 +122,29 @@ def test_a_dask_cluster_gives_the_local_best(few_cases, monkeypatch):
         with distributed.Client(cluster) as client:
             remote = tune(few_cases, GAINS, steps=(STEP,), seed=1, trials=10, stop=STOP, scheduler=client)
     assert remote.best == local.best and remote.evaluation.results == local.evaluation.results
+
+
+@pytest.mark.parametrize("energies, expected", [
+    ([1.0, 1.001, 0.999], True), ([1.0, 2.0, 3.0], False),  # feasible: scipy's test on the energies
+    ([INFEASIBLE + 5.0, INFEASIBLE + 9.0, INFEASIBLE + 2.0], False),  # scipy's would say converged
+    ([INFEASIBLE + 5.0, INFEASIBLE + 5.0, INFEASIBLE + 5.0], False),
+    ([1.0, 1.0, INFEASIBLE + 1.0], False),  # an infeasible member: not yet
+])
+def test_convergence_is_judged_on_what_the_energies_measure(energies, expected):
+    import numpy as np
+
+    assert converged(np.array(energies)) is expected
+
+
+def test_a_search_where_nothing_is_feasible_goes_on_past_one_generation(few_cases):
+    """The penalty of 1e9 hid the violations' spread from scipy's relative test: one generation, then a stop.
+    Now the whole budget goes into the search for a feasible point."""
+    wild = [Bound("controller.Kp", 3.0, 5.0), Bound("controller.Ki", 100.0, 300.0)]
+    popsize, generations = _population(60, len(wild))
+    members = max(5, popsize * len(wild))
+    result = _small_tune(few_cases, 0, wild, trials=60)
+    assert not result.feasible and generations >= 2
+    assert result.trials == members * (generations + 1) > 2 * members, (result.trials, members)
 
 
 def test_a_range_where_every_point_chatters_is_reported_infeasible(few_cases, pi, tmp_path):

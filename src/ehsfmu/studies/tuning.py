@@ -110,6 +110,8 @@ FAILURE_VIOLATION = 100.0
 POPULATION_PER_PARAMETER = 6
 #: The optimizer's strategy, mutation (dithered between the two) and crossover probability.
 STRATEGY, MUTATION, RECOMBINATION = "best1bin", (0.5, 1.0), 0.7
+#: Relative tolerance of the search's convergence test (:func:`converged`; scipy's default).
+CONVERGENCE_TOLERANCE = 0.01
 _METRICS = ("max_error", "total_variation_vin", "peak_vin")
 
 
@@ -637,6 +639,19 @@ def _population(trials: int, parameters: int) -> tuple[int, int]:
     return popsize, trials // members - 1
 
 
+def converged(energies: np.ndarray, tol: float = CONVERGENCE_TOLERANCE) -> bool:
+    """scipy's convergence test, :math:`\\sigma(E) \\le tol\\,|\\bar E|`, where every member is feasible.
+
+    A population with an infeasible member has not converged: the search spends its budget of trials
+    looking for feasible points. scipy's test on the energies themselves would stop a population
+    that differs only in its violations at once (their spread is tiny beside :data:`INFEASIBLE`),
+    after one generation.
+    """
+    if not (energies < INFEASIBLE).all():
+        return False
+    return bool(np.std(energies) <= tol * abs(np.mean(energies)))
+
+
 class _Search:
     """The optimizer's objective: a generation's points evaluated at once, every full evaluation kept.
 
@@ -658,9 +673,14 @@ class _Search:
     def point(self, coordinates) -> dict:
         return {bound.name: bound.value(c) for bound, c in zip(self.bounds, coordinates)}
 
-    def observe(self, intermediate_result) -> None:
-        """scipy's callback after each generation: the population's energies, the next trials' targets."""
+    def observe(self, intermediate_result) -> bool:
+        """scipy's callback after each generation: the population's energies, the next trials' targets.
+
+        Returns whether the search has converged (:func:`converged`), which scipy's own test cannot
+        tell where every member is infeasible.
+        """
         self.targets = np.array(intermediate_result.population_energies, dtype=float)
+        return converged(self.targets)
 
     def energies(self, population: np.ndarray) -> np.ndarray:
         """scipy's vectorized objective: ``population`` of shape (parameters, members)."""
@@ -857,7 +877,8 @@ def tune(cases, bounds, steps=(None,), fixed: dict | None = None, seed: int = 0,
         solution = differential_evolution(
             search.energies, [bound.search_range for bound in bounds], rng=seed, callback=search.observe,
             popsize=popsize, maxiter=generations, strategy=STRATEGY, mutation=MUTATION, recombination=RECOMBINATION,
-            polish=False, vectorized=True, updating="deferred", init="latinhypercube")
+            polish=False, vectorized=True, updating="deferred", init="latinhypercube",
+            tol=0.0)  # the test is converged(), in the callback: scipy's own stops an infeasible search at once
         evaluation = _reported(search, search.point(solution.x))
     return TuningResult(evaluation, dict(fixed or {}), tuple(cases), tuple(dict.fromkeys(run.step for run in runs)),
                         tuple(bounds), search.trials, seed)
