@@ -42,7 +42,8 @@ def test_every_scenario_on_fmi3_equals_the_native_fmi2_run(built, fmi3, package)
 def test_fig3_on_fmi3_equals_the_pythonfmu_run(built, fmi3):
     three, _ = _run(fmi3 / "EHSForceControl.ssp", "fig3", stop=2.0)
     python, _ = _run(built / "ssp" / "EHSForceControl.ssp", "fig3", stop=2.0)
-    assert np.abs(three["plant.F"] - python["plant.F"]).max() <= 1e-6
+    assert three.dtype.names == python.dtype.names
+    assert three.tobytes() == python.tobytes()  # the three editions are bit-identical (docs/editions.md)
 
 
 @pytest.mark.fmu
