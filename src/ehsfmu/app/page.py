@@ -273,7 +273,8 @@ def tab_run(package: str, scenario: str | None, controls: list[Control], values:
 
 def _shipped(pair):
     """A decimated trace in single precision: half the bytes to the browser, 7 digits are plenty for a plot."""
-    return tuple(np.asarray(a, dtype=np.float32) for a in pair)
+    with np.errstate(over="ignore"):  # a diverged run's samples beyond float32 are drawn as infinite
+        return tuple(np.asarray(a, dtype=np.float32) for a in pair)
 
 
 def traces_of(result: np.ndarray) -> dict:
@@ -956,12 +957,14 @@ def report_callback_error(error: Exception):
 def _answer_bad_request(error: Exception):
     """A request that never reached a callback (not one the page makes): 400 and one line, not a traceback.
 
-    HTTP errors (404, 405, ...) keep their own status.
+    HTTP errors (404, 405, a body that is not JSON, ...) keep their own status, also in one line.
     """
     from werkzeug.exceptions import HTTPException
 
     if isinstance(error, HTTPException):
-        return error
+        if error.code is None or error.code < 400:  # a redirect: as it is
+            return error
+        return f"ehsfmu app: {error.code} {error.name}\n", error.code, {"Content-Type": "text/plain; charset=utf-8"}
     text = f"ehsfmu app: not a request of this page: {type(error).__name__}: {_cut(str(error), 200)}"
     print(text, file=sys.stderr, flush=True)
     return text + "\n", 400, {"Content-Type": "text/plain; charset=utf-8"}
