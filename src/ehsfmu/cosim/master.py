@@ -32,7 +32,7 @@ Algorithms (per communication step :math:`t_k \to t_{k+1}`):
 
 Initialization is FMI's ordinary sequence: every component enters initialization mode
 and gets its parameters, inputs are set from the outputs read in initialization mode in
-the Gauss-Seidel order, then every component leaves initialization mode.
+stepping order, then every component leaves initialization mode.
 """
 from __future__ import annotations
 
@@ -471,12 +471,15 @@ class CoSimulation:
     def _initialize(self, instances: dict, order: list[str], row: np.ndarray, grid: TimeGrid) -> list:
         """Phase 2: the FMI initialization sequence; the loop's plan per component.
 
-        Every instance enters initialization mode and gets its parameters; then, component
-        after component in the Gauss-Seidel order (a topological order of the connections,
-        whatever the algorithm), its inputs are set from the outputs read in initialization
-        mode of the components before it, and its own outputs are read there (the FMUs
-        compute them from their inputs and parameters); then every instance leaves
-        initialization mode and the outputs at the start time are read.
+        Every instance enters initialization mode and gets its parameters, and its outputs
+        are read there (the FMUs compute them from their inputs and parameters); then,
+        component after component in stepping order, its inputs are set from the newest of
+        those outputs and its own outputs are read again; then every instance leaves
+        initialization mode and the outputs at the start time are read. A source that comes
+        later in the order gives the outputs it computed from its start inputs: for the
+        project's FMUs the final ones, since in initialization mode only the controllers'
+        outputs depend on inputs, and only the plant, whose outputs depend on none there,
+        takes a controller's output.
 
         A plan is ``(instance, direct, scaled)``: the connections into the instance as
         (target, source) columns, and those with a factor or offset as
@@ -496,9 +499,7 @@ class CoSimulation:
             if instance.n_in:
                 self._status(instance, t0, "getReal", instance.get_inputs())
             self._initial_outputs(instance, t0, unreadable)
-        # an output computed in initialization mode depends at most on inputs from earlier in a topological
-        # order (the InitialUnknowns of the project's FMUs): one pass in that order gives consistent values
-        for name in gauss_seidel_order(self.system):
+        for name in order:
             instance = instances[name]
             for target, source, factor, offset in feeds[name]:
                 row[target] = factor * row[source] + offset
