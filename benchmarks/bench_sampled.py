@@ -5,9 +5,9 @@ seeded ±20 % plants (fig3, fig6, uncertain, the draws on fig3, the realistic ac
 fig6), and again on draws of another seed (plants neither design saw): the worst max |e| after 2 s
 of the sampled-data design (EHSForceControl_Sampled.ssp) and of the PI tuned at that step
 (ehsfmu.studies.baselines.TUNED_PI), on the ideal plant's cases and on the realistic actuator's, and
-the PI again on the 13 cases it was tuned on (8 draws, seed 0: its best light, which the ratios use),
-and whether every case holds (no failure, no chatter, within ±10 V). At 1e-4 s also today's integral
-variant. Native packages; prints a Markdown table.
+the PI again on the 37 cases it was tuned on (the default 32 draws, seed 0: its best light, which the
+ratios use), and whether every case holds (no failure, no chatter, within ±10 V). At 1e-4 s also
+today's integral variant. Native packages; prints a Markdown table.
 
     python benchmarks/bench_sampled.py [--ssp-dir ssp/native] [--draws 100] [--seeds 0,1] [--workers 2]
 """
@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from ehsfmu.studies.rate import FORMS, STEPS, RatePoint
-from ehsfmu.studies.tuning import default_cases, evaluate
+from ehsfmu.studies.tuning import DEFAULT_DRAWS, default_cases, evaluate
 
 
 def _point(form, ssp_dir: Path, step: float, draws: int, seed: int, workers: int) -> RatePoint:
@@ -40,7 +40,8 @@ def main(argv=None) -> int:
     steps = [float(h) for h in args.steps.split(",")]
     print(f"{args.draws} draws per seed, seeds {args.seeds}; worst max |e| after 2 s [N], ideal / realistic; "
           "* = some case fails, chatters or leaves ±10 V\n")
-    print("| seed | h [s] | sampled-data | tuned PI | tuned PI, its 13 tuning cases | ratio ideal | ratio realistic "
+    tuning_cases = len(default_cases(args.ssp_dir / f"{forms['tuned PI'].package}.ssp", DEFAULT_DRAWS, 0))
+    print(f"| seed | h [s] | sampled-data | tuned PI | tuned PI, its {tuning_cases} tuning cases | ratio ideal | ratio realistic "
           "| integral variant |")
     print("|---:|---:|---:|---:|---:|---:|---:|---:|")
     started = time.perf_counter()
@@ -48,7 +49,7 @@ def main(argv=None) -> int:
         for step in steps:
             sampled = _point(forms["sampled-data"], args.ssp_dir, step, args.draws, seed, args.workers)
             pi = _point(forms["tuned PI"], args.ssp_dir, step, args.draws, seed, args.workers)
-            own = _point(forms["tuned PI"], args.ssp_dir, step, 8, 0, args.workers)
+            own = _point(forms["tuned PI"], args.ssp_dir, step, DEFAULT_DRAWS, 0, args.workers)
             variant = ""
             if step == steps[0]:
                 v = _point(forms["integral variant"], args.ssp_dir, step, args.draws, seed, args.workers)

@@ -5,13 +5,15 @@ cases; the PI with its classical-rule gains (:func:`ehsfmu.models.pi_control.pi_
 default, Kp 0.136 V/N, Ki 0.671 V/(N s)) stays as a labelled row. The values below are what
 
     ehsfmu tune ssp/native/EHSForceControl_PI.ssp --param controller.Kp=0.01:3 --param controller.Ki=1:300 \\
-        --step H --draws 8 --seed 0 --workers 2
+        --step H --draws 32 --seed 0 --workers 2
 
-printed as its last line (the default cases: fig3, fig6, uncertain, 8 seeded ±20 % draws on fig3, the
-realistic actuator on fig3 and fig6; 10 s runs); ``benchmarks/bench_tune.py`` runs it again at every
-step and prints the same table (docs/tuning.md).
+printed as its last line (``--draws 32`` is the default; the default cases: fig3, fig6, uncertain, 32
+seeded ±20 % draws on fig3, the realistic actuator on fig3 and fig6, 37 cases; 10 s runs);
+``benchmarks/bench_tune.py`` runs it again at every step and prints the same table (docs/tuning.md).
+Tuned on 8 draws (13 cases) the gains came out more aggressive and chattered on some of 100 draws they
+were not tuned on; tuned on 32 they break no constraint on those (docs/tuning.md).
 
-The reconstructed PIOBC's backstepping gains and its two time units, over the same 13 cases, are what
+The reconstructed PIOBC's backstepping gains and its two time units, over the 13 cases of 8 draws, are what
 
     ehsfmu tune ssp/native/EHSForceControl_PIOBC.ssp --param controller.k1=0.1:20 --param controller.k2=0.1:20 \
         --param controller.k3=0.1:20 --param controller.control_time_unit=1e-3:1 \
@@ -28,10 +30,10 @@ __all__ = ["TUNED_PI", "TUNED_PIOBC", "tuned_pi", "tuned_piobc"]
 
 #: ``{step [s]: {"controller.Kp": V/N, "controller.Ki": V/(N s)}}``, and the worst max |e| [N] tune printed.
 TUNED_PI = {
-    1e-4: {"controller.Kp": 0.208537, "controller.Ki": 61.4433, "worst": 0.847293},
-    2e-4: {"controller.Kp": 0.216477, "controller.Ki": 64.6032, "worst": 0.814017},
-    5e-4: {"controller.Kp": 0.259308, "controller.Ki": 69.1835, "worst": 0.761882},
-    1e-3: {"controller.Kp": 0.473951, "controller.Ki": 92.7646, "worst": 0.558861},
+    1e-4: {"controller.Kp": 0.153493, "controller.Ki": 47.487, "worst": 1.10877},
+    2e-4: {"controller.Kp": 0.155276, "controller.Ki": 46.4978, "worst": 1.11706},
+    5e-4: {"controller.Kp": 0.20859, "controller.Ki": 57.004, "worst": 0.916773},
+    1e-3: {"controller.Kp": 0.417626, "controller.Ki": 85.8579, "worst": 0.607065},
     2e-3: {"controller.Kp": 0.932071, "controller.Ki": 95.0631, "worst": 0.485579},
 }
 
