@@ -9,7 +9,9 @@
  * - after a doStep with OK every output is finite and the FMU is at the step's end; a discarded
  *   step comes with the FMU's request to end, and its retry from the same state is an Error;
  * - reset restores every start value; FMU states restore what they saved, also through their
- *   serialized form.
+ *   serialized form;
+ * - in initialization mode a get of an output computes it from the inputs and parameters set:
+ *   an Error where they are invalid (a parameter out of range), else a finite value.
  */
 #include "fuzz_common.h"
 
@@ -26,20 +28,32 @@ typedef struct {
 #define SLOTS 2
 #define MAX_VARIABLES 256
 
-/* The Real variables' values, to compare a restored state with the saved one. */
-static void read_reals(Fmu *fmu, double values[MAX_VARIABLES])
+/* The Real variables' values and the statuses of their gets (an output in initialization mode may be
+ * refused), to compare a restored state with the saved one. */
+static void read_reals(Fmu *fmu, double values[MAX_VARIABLES], int statuses[MAX_VARIABLES])
 {
-    for (size_t i = 0; i < fuzz_model->n_variables && i < MAX_VARIABLES; i++)
-        if (fuzz_model->variables[i].type == TYPE_REAL) fmu_get_real(fmu, (unsigned)i, &values[i]);
+    for (size_t i = 0; i < fuzz_model->n_variables && i < MAX_VARIABLES; i++) {
+        values[i] = 0.0;
+        statuses[i] = OK;
+        if (fuzz_model->variables[i].type == TYPE_REAL) statuses[i] = fmu_get_real(fmu, (unsigned)i, &values[i]);
+        if (statuses[i] != OK) values[i] = 0.0; /* no value to compare */
+    }
 }
 
-static void check_reals(Fmu *fmu, const double values[MAX_VARIABLES], const char *after)
+static void check_reals(Fmu *fmu, const double values[MAX_VARIABLES], const int statuses[MAX_VARIABLES],
+                        const char *after)
 {
     double now[MAX_VARIABLES];
-    read_reals(fmu, now);
-    for (size_t i = 0; i < fuzz_model->n_variables && i < MAX_VARIABLES; i++)
-        if (fuzz_model->variables[i].type == TYPE_REAL && memcmp(&now[i], &values[i], sizeof now[i]) != 0)
+    int now_statuses[MAX_VARIABLES];
+    read_reals(fmu, now, now_statuses);
+    for (size_t i = 0; i < fuzz_model->n_variables && i < MAX_VARIABLES; i++) {
+        if (fuzz_model->variables[i].type != TYPE_REAL) continue;
+        if (now_statuses[i] != statuses[i])
+            FAIL("get %s returned %d after %s, %d when saved", fuzz_model->variables[i].name, now_statuses[i],
+                 after, statuses[i]);
+        if (memcmp(&now[i], &values[i], sizeof now[i]) != 0)
             FAIL("%s = %.17g after %s, saved %.17g", fuzz_model->variables[i].name, now[i], after, values[i]);
+    }
 }
 
 static const Variable *pick_variable(Bytes *b, unsigned *reference)
@@ -71,6 +85,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     void *states[SLOTS] = {NULL, NULL};
     Expected saved[SLOTS];
     static double saved_values[SLOTS][MAX_VARIABLES];
+    static int saved_statuses[SLOTS][MAX_VARIABLES];
     int discarded = 0;
     double discarded_step = 0.0;
     for (int calls = 0; calls < 64 && b.size > 0; calls++) {
@@ -165,8 +180,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             int integer;
             status = type == TYPE_REAL ? fmu_get_real(&fmu, vr, &real) : fmu_get_int(&fmu, type, vr, &integer);
             const int time = fuzz_version == 3 && vr == fuzz_model->n_variables && type == TYPE_REAL;
-            if ((status == OK) != (time || (v != NULL && v->type == type)))
+            const int computed = e.phase == INITIALIZATION && v != NULL && v->type == type &&
+                                 v->causality == CAUSALITY_OUTPUT; /* may be refused: see the top */
+            if ((status == OK) != (time || (v != NULL && v->type == type)) && !(computed && status == ERROR))
                 FAIL("get of reference %u as type %d returned %d", vr, type, status);
+            if (computed && status == OK && type == TYPE_REAL && !isfinite(real))
+                FAIL("output %s = %g in initialization mode returned OK", v->name, real);
             break;
         }
         case 8: case 9: { /* doStep */
@@ -198,12 +217,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             if (take_byte(&b) & 1 || states[slot] == NULL) {
                 if (fmu_get_state(&fmu, &states[slot]) != OK) FAIL("get state refused: %s", last_message);
                 saved[slot] = e;
-                read_reals(&fmu, saved_values[slot]);
+                read_reals(&fmu, saved_values[slot], saved_statuses[slot]);
             } else {
                 if (fmu_set_state(&fmu, states[slot]) != OK) FAIL("set state refused: %s", last_message);
                 e = saved[slot];
                 discarded = 0;
-                check_reals(&fmu, saved_values[slot], "restoring a state");
+                check_reals(&fmu, saved_values[slot], saved_statuses[slot], "restoring a state");
             }
             break;
         }
@@ -221,7 +240,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             if (fmu_free_state(&fmu, &states[slot]) != OK || states[slot] != NULL) FAIL("free state");
             states[slot] = copy;
             if (fmu_set_state(&fmu, copy) != OK) FAIL("set a deserialized state: %s", last_message);
-            check_reals(&fmu, saved_values[slot], "restoring a deserialized state");
+            check_reals(&fmu, saved_values[slot], saved_statuses[slot], "restoring a deserialized state");
             e = saved[slot];
             discarded = 0;
             break;
