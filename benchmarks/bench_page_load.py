@@ -1,7 +1,7 @@
 """Tuning page under load: N sessions redrawing at once on loopback, latency and the server's memory.
 
     python benchmarks/bench_page_load.py [--sessions 8] [--duration 120] [--warm-up 20] [--stop 10]
-                                         [--ssp ssp/native/EHSForceControl.ssp]
+                                         [--pause 0] [--ssp ssp/native/EHSForceControl.ssp]
 
 Starts ``ehsfmu app`` on the package in a process of its own (loopback, a free port), then
 ``--sessions`` clients, each a tab of the page over HTTP (:class:`ehsfmu.app.client.PageClient`:
@@ -9,12 +9,14 @@ the page, its layout, its controls, then the requests the browser posts). Each c
 in a loop, as a slider released over and over: a new ε each time (drawn from the slider's decade
 either side of the scenario's value, its own seeded generator), so every redraw is a new run
 (fig3, h = 1e-4 s, ``--stop`` s: the page's defaults, 1e5 steps), and the next as soon as the
-answer is in. A redraw is an error unless it answers 200 with the run's status line.
+answer is in (or ``--pause`` s after it: a user releases a slider about once a second at most).
+A redraw is an error unless it answers 200 with the run's status line.
 
 Prints the machine's load (``uptime``) before and after, the redraws and errors, the latency of a
-redraw (request to full answer) as p50, p95 and max after the warm-up, the server's resident
-memory (VmRSS of /proc/PID/status, sampled every second) at the end of the warm-up, its greatest
-after it and at the end, and the least-squares slope of the memory after the warm-up.
+redraw (request to full answer) as p50, p95 and max after the warm-up, and the resident memory
+(VmRSS of /proc/PID/status, sampled every second) of the server's process and of it with its
+lanes (the worker processes that run the redraws): at the end of the warm-up, its greatest after
+it, at the end, and the least-squares slope after the warm-up.
 """
 from __future__ import annotations
 
@@ -47,6 +49,26 @@ def resident_mib(pid: int) -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024.0
     raise RuntimeError(f"no VmRSS for process {pid}")
+
+
+def children(pid: int) -> list[int]:
+    """The child processes of ``pid`` (the page's lanes)."""
+    found = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        found += [int(child) for child in (task / "children").read_text().split()]
+    return found
+
+
+def tree_mib(pid: int) -> tuple[float, float]:
+    """``(server, server and its lanes)`` resident memory in MiB."""
+    own = resident_mib(pid)
+    lanes = 0.0
+    for child in children(pid):
+        try:
+            lanes += resident_mib(child)
+        except (OSError, RuntimeError):  # a lane that just ended
+            pass
+    return own, own + lanes
 
 
 def load_average() -> str:
@@ -91,7 +113,8 @@ def start_server(ssp: Path) -> tuple[subprocess.Popen, str]:
     return process, url
 
 
-def client_loop(url: str, index: int, stop_time: str, deadline: float, redraws: list, errors: list) -> None:
+def client_loop(url: str, index: int, stop_time: str, deadline: float, pause: float, redraws: list,
+                errors: list) -> None:
     generator = random.Random(index)
     try:
         client = PageClient(url, timeout=60).open()
@@ -112,6 +135,7 @@ def client_loop(url: str, index: int, stop_time: str, deadline: float, redraws: 
             errors.append((started, f"HTTP {answer.status}: {(status or answer.body)[:200]}"))
         else:
             redraws.append((started, answer.seconds))
+        time.sleep(pause)
 
 
 def main() -> int:
@@ -122,6 +146,8 @@ def main() -> int:
     parser.add_argument("--warm-up", type=float, default=20.0,
                         help="first seconds left out of the latency and the memory's trend (default 20)")
     parser.add_argument("--stop", default="10", help="the page's stop time [s] (default 10, the page's)")
+    parser.add_argument("--pause", type=float, default=0.0,
+                        help="seconds a client waits after each answer before its next redraw (default 0: at once)")
     args = parser.parse_args()
     if not args.ssp.is_file():
         raise SystemExit(f"{args.ssp}: no such package (build them with: python build_fmu.py)")
@@ -138,12 +164,12 @@ def main() -> int:
 
         def sample():
             while not done.is_set():
-                memory.append((time.monotonic() - began, resident_mib(process.pid)))
+                memory.append((time.monotonic() - began, *tree_mib(process.pid)))
                 done.wait(1.0)
 
         sampler = threading.Thread(target=sample, daemon=True)
         sampler.start()
-        clients = [threading.Thread(target=client_loop, args=(url, i, args.stop, deadline, redraws, errors))
+        clients = [threading.Thread(target=client_loop, args=(url, i, args.stop, deadline, args.pause, redraws, errors))
                    for i in range(args.sessions)]
         for thread in clients:
             thread.start()
@@ -151,7 +177,7 @@ def main() -> int:
             thread.join()
         done.set()
         sampler.join()
-        memory.append((time.monotonic() - began, resident_mib(process.pid)))
+        memory.append((time.monotonic() - began, *tree_mib(process.pid)))
         alive = process.poll() is None
     finally:
         process.terminate()
@@ -162,7 +188,8 @@ def main() -> int:
     latencies = [seconds for started, seconds in redraws if started >= warm]
     late_errors = [text for started, text in errors if started >= warm]
     print(f"{args.sessions} sessions, {args.duration:g} s (warm-up {args.warm_up:g} s), {args.ssp.name}, fig3, "
-          f"h = 1e-4 s, stop {args.stop} s; the server {'still serving' if alive else 'ENDED'}")
+          f"h = 1e-4 s, stop {args.stop} s, pause {args.pause:g} s between a client's redraws; "
+          f"the server {'still serving' if alive else 'ENDED'}")
     print(f"redraws: {len(redraws)} ({len(redraws) / args.duration:.2f}/s), errors: {len(errors)}"
           f" ({len(late_errors)} after the warm-up)")
     for _, text in errors[:5]:
@@ -170,11 +197,13 @@ def main() -> int:
     if latencies:
         print(f"redraw latency after the warm-up ({len(latencies)} redraws): p50 {percentile(latencies, 0.5):.3f} s, "
               f"p95 {percentile(latencies, 0.95):.3f} s, max {max(latencies):.3f} s")
-    after = [(t, m) for t, m in memory if t >= args.warm_up]
-    if after:
-        print(f"server memory (VmRSS): {memory[0][1]:.0f} MiB at the start, {after[0][1]:.0f} MiB after the warm-up, "
-              f"greatest after it {max(m for _, m in after):.0f} MiB, {after[-1][1]:.0f} MiB at the end; "
-              f"trend after the warm-up {slope_per_minute(after):+.2f} MiB/min")
+    for column, what in ((1, "server process"), (2, "server and its lanes")):
+        series = [(row[0], row[column]) for row in memory]
+        after = [(t, m) for t, m in series if t >= args.warm_up]
+        if after:
+            print(f"memory (VmRSS), {what}: {series[0][1]:.0f} MiB at the start, {after[0][1]:.0f} MiB after the "
+                  f"warm-up, greatest after it {max(m for _, m in after):.0f} MiB, {after[-1][1]:.0f} MiB at the end; "
+                  f"trend after the warm-up {slope_per_minute(after):+.2f} MiB/min")
     return 0 if alive and not errors else 1
 
 

@@ -392,10 +392,17 @@ def test_a_fault_in_a_callback_is_said_on_the_page_without_a_traceback():
 
 
 def _resident_mib(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024.0
-    raise AssertionError(f"no VmRSS for {pid}")
+    """VmRSS of ``pid`` and of its children (the page's lanes, which run the redraws), in MiB."""
+    total = 0.0
+    children = [int(c) for task in Path(f"/proc/{pid}/task").iterdir() for c in (task / "children").read_text().split()]
+    for process in (pid, *children):
+        try:
+            for line in Path(f"/proc/{process}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    total += int(line.split()[1]) / 1024.0
+        except OSError:  # a lane that just ended
+            pass
+    return total
 
 
 def test_eight_sessions_redrawing_at_once_get_no_error_and_memory_levels_off(page):

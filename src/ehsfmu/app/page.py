@@ -255,16 +255,27 @@ def run_key(package: str, scenario: str | None, parameters: dict, step: float, s
     return package, scenario, tuple(sorted(parameters.items())), step, stop
 
 
+#: The worker processes the served page runs its redraws on (:func:`serve` starts them); None: in this process.
+_lanes = None
+
+
 def tab_run(package: str, scenario: str | None, controls: list[Control], values: dict, step: float,
             stop: float) -> dict:
     """A tab's run of its parsed ``values``: :func:`run_once` with the decimated traces and what export, pins,
-    band and Tune take from it (the values changed against the scenario as ``parameters``)."""
+    band and Tune take from it (the values changed against the scenario as ``parameters``).
+
+    On the lanes of the served page (:class:`ehsfmu.app.lanes.Lanes`) the outcome has no ``result``
+    (the rows stay in the lane); in this process it has.
+    """
     parameters = overrides(controls, values)
-    outcome = run_once(package, scenario, parameters, step, stop)
-    decimated = time.perf_counter()
-    outcome["traces"] = traces_of(outcome["result"]) if len(outcome["result"]) else {}
-    outcome["decimation_seconds"] = time.perf_counter() - decimated
-    outcome["rows"] = len(outcome["result"])
+    if _lanes is not None:
+        outcome = _lanes.run(package, scenario, parameters, step, stop)
+    else:
+        outcome = run_once(package, scenario, parameters, step, stop)
+        decimated = time.perf_counter()
+        outcome["traces"] = traces_of(outcome["result"]) if len(outcome["result"]) else {}
+        outcome["decimation_seconds"] = time.perf_counter() - decimated
+        outcome["rows"] = len(outcome["result"])
     outcome.update(key=run_key(package, scenario, parameters, step, stop), values=values,
                    parameters=parameters, package=package, scenario=scenario, step=step, stop=stop,
                    controls=controls)
@@ -983,10 +994,16 @@ def serve(packages: list[Path], host: str = "127.0.0.1", port: int = 8050, token
 
     if token is None and not is_loopback(host):
         raise ValueError(f"--host {host} serves other machines: the page needs a token there")
+    global _lanes
+    from ..studies.pool import default_workers
+    from .lanes import Lanes
+
     app = create_app(packages)
     install_access_check(app.server, host, port, token)
     for package in app_packages(packages):  # load before the first request: the first redraw is fast too
         open_system(package, None)
+    _lanes = Lanes(app_packages(packages), default_workers())  # a run per core at once, whatever the sessions
+    _lanes.warm()
     logging.getLogger("werkzeug").setLevel(logging.ERROR)
     app.logger.setLevel(logging.WARNING)  # Dash's own "running on" line would show the URL without its token
     where = "" if is_loopback(host) else f" (bound to {host}: anyone who reaches the port needs the token)"
