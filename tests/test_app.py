@@ -191,6 +191,10 @@ def test_exported_package_repeats_the_run(native_ssp, loaded, tmp_path, capsys):
         tuned_package(copy, "mytune", "mytune", {}, 1e-4, 10.0)
     names = zipfile.ZipFile(copy).namelist()
     assert "resources/mytune/HOSMC.ssv" in names and "resources/mytune/PI.ssv" in names
+    ssd = zipfile.ZipFile(copy).read("SystemStructure.ssd").decode()
+    # both engines' step annotations carry the exported step (our master and libcosim read osp's, OMSimulator oms')
+    assert re.findall(r'<osp:FixedStepAlgorithm\s[^>]*baseStepSize="([^"]*)"', ssd) == ["0.0002"]
+    assert re.findall(r'<oms:FixedStepMaster\s[^>]*stepSize="([^"]*)"', ssd) == ["0.0002"]
 
 
 def test_a_run_exported_as_csv_is_the_text_simulate_writes(native_ssp, loaded, tmp_path):

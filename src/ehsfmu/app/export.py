@@ -147,8 +147,10 @@ def _bound_files(ssd: str) -> dict[str, str]:
 def _rebound_ssd(ssd: str, name: str, step: float, stop: float) -> str:
     ssd = re.sub(r'(<ssd:ParameterBinding\s[^>]*source=")resources/[^/"]+/', rf"\g<1>resources/{name}/", ssd)
     ssd = re.sub(r'(<ssd:DefaultExperiment\s[^>]*stopTime=")[^"]*"', rf'\g<1>{escape(repr(float(stop)))}"', ssd)
-    return re.sub(r'(<osp:FixedStepAlgorithm\s[^>]*baseStepSize=")[^"]*"', rf'\g<1>{escape(repr(float(step)))}"',
-                  ssd)
+    # the step twice: libcosim's annotation (also what our master reads) and OMSimulator's
+    step_text = escape(repr(float(step)))
+    ssd = re.sub(r'(<osp:FixedStepAlgorithm\s[^>]*baseStepSize=")[^"]*"', rf'\g<1>{step_text}"', ssd)
+    return re.sub(r'(<oms:FixedStepMaster\s[^>]*stepSize=")[^"]*"', rf'\g<1>{step_text}"', ssd)
 
 
 def _check_reads_back(data: bytes, name: str) -> None:
