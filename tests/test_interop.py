@@ -130,12 +130,13 @@ def test_get_and_set_fmu_state_rolls_back_every_internal_state(built, name):
 
 # --- libcosim -----------------------------------------------------------------------------
 
-#: docs/import-into-other-tools.md: on fig3 over (0, 5] s, libcosim's force differs from the master's
-#: Jacobi run by this fraction of the RMS of F (the PIOBC at h = 2.5e-5 s), and for HOSMC from the
-#: default Gauss-Seidel run by LIBCOSIM_GAUSS_SEIDEL; the largest difference (HOSMC) is 0.44 N.
-LIBCOSIM_JACOBI = {"EHSForceControl": "7.4e-5", "EHSForceControl_PI": "6.0e-5", "EHSForceControl_PIOBC": "2.6e-5"}
-LIBCOSIM_GAUSS_SEIDEL = "2.7e-4"
-LIBCOSIM_LARGEST = "0.44"
+#: docs/import-into-other-tools.md: on fig3 libcosim's force is the master's Jacobi run's to rounding, a fraction
+#: of the RMS of F below these bounds (measured over (0, 5] s: 1.1e-14, 9.2e-16, 1.7e-11 for the PIOBC at
+#: h = 2.5e-5 s; ten times that, as rounding differs with the run's length); it differs from the default
+#: Gauss-Seidel run by LIBCOSIM_GAUSS_SEIDEL of the RMS of F, by LIBCOSIM_GAUSS_SEIDEL_LARGEST N at most (HOSMC).
+LIBCOSIM_JACOBI_BOUND = {"EHSForceControl": 1e-13, "EHSForceControl_PI": 1e-14, "EHSForceControl_PIOBC": 1e-10}
+LIBCOSIM_GAUSS_SEIDEL = "2.2e-4"
+LIBCOSIM_GAUSS_SEIDEL_LARGEST = "1.04"
 DOCS_HORIZON = 5.0
 
 
@@ -163,12 +164,13 @@ def _check_against_the_docs(difference, force, stated: str, stop: float, force_o
 @needs_libcosim
 @pytest.mark.parametrize("stem", PACKAGES)
 def test_libcosim_runs_every_package_and_matches_the_jacobi_master(built, stem):
-    """To the docs' 7.4e-5 (HOSMC), 6.0e-5 (PI), 2.6e-5 (PIOBC) of the RMS of F, and 2.7e-4 from Gauss-Seidel.
+    """To rounding (docs: 1.1e-14, 9.2e-16, 1.7e-11 of the RMS of F), and 2.2e-4 from Gauss-Seidel.
 
-    Both engines step the same FMUs with the same Jacobi scheme: the difference comes only from
-    libcosim initialising inside its first step (its t = 0 row is NaN), a transient whose largest
-    value is the docs' 0.44 N. A 1 % bound, as before, would let an error of the master 100x the
-    documented one pass.
+    Both engines step the same FMUs with the same Jacobi scheme, and both initialize with FMI's
+    ordinary sequence, the outputs read in initialization mode: what is left comes from libcosim's
+    times, kept in integer nanoseconds, which put the reference one or two ulps off ours and the loop
+    carries that. (Before the FMUs computed their outputs in initialization mode, libcosim started the
+    plant with Vin = 0 and differed by 7.4e-5 of the RMS, 0.44 N at most.)
     """
     package = built / "ssp" / f"{stem}.ssp"
     # Jacobi adds a step of delay in the loop; PIOBC diverges with it at the packages' 1e-4 s. The
@@ -181,19 +183,18 @@ def test_libcosim_runs_every_package_and_matches_the_jacobi_master(built, stem):
     assert np.all(np.isnan(theirs[0].tolist()[1:]))
     np.testing.assert_array_equal(theirs["time"], ours["time"])
     force, reference = ours["plant.F"][1:], theirs["plant.F"][1:]
-    # the same package's native FMUs (bit for bit the pythonfmu ones, test_native_fmus) to the docs' 5 s
-    native = built / "ssp" / "native" / f"{stem}.ssp"
-
-    def over_the_docs_horizon(algorithm="jacobi"):
-        return lambda: simulate_ssp(native, "fig3", stop=DOCS_HORIZON, step=step, algorithm=algorithm)["plant.F"][1:]
-
-    _check_against_the_docs(force - reference, force, LIBCOSIM_JACOBI[stem], stop, over_the_docs_horizon())
+    fraction = np.sqrt(np.mean((force - reference) ** 2)) / np.sqrt(np.mean(force ** 2))
+    assert fraction < LIBCOSIM_JACOBI_BOUND[stem], fraction
     if stem == "EHSForceControl":
-        assert np.abs(force - reference).max() < printed_interval(LIBCOSIM_LARGEST)[1]
+        # the same package's native FMUs (bit for bit the pythonfmu ones, test_native_fmus) to the docs' 5 s
+        native = built / "ssp" / "native" / f"{stem}.ssp"
         gauss_seidel = simulate_ssp(package, "fig3", stop=stop)["plant.F"][1:]
         _check_against_the_docs(gauss_seidel - reference, gauss_seidel, LIBCOSIM_GAUSS_SEIDEL, stop,
-                                over_the_docs_horizon("gauss-seidel"))
-    np.testing.assert_allclose(theirs["reference.F_ref"][1:], ours["reference.F_ref"][1:], rtol=1e-12)
+                                lambda: simulate_ssp(native, "fig3", stop=DOCS_HORIZON)["plant.F"][1:])
+        low, high = printed_interval(LIBCOSIM_GAUSS_SEIDEL_LARGEST)  # at t = 0.153 s, inside every run here
+        assert low <= np.abs(gauss_seidel - reference).max() < high
+    # libcosim's times are ours to an ulp: the reference to two ulps (4.2e-16 relative at most, measured)
+    np.testing.assert_allclose(theirs["reference.F_ref"][1:], ours["reference.F_ref"][1:], rtol=4.5e-16, atol=0)
 
 
 @needs_libcosim

@@ -275,7 +275,8 @@ def test_libcosim_runs_the_native_fig3_package_and_matches_the_jacobi_master(bui
     assert np.all(np.isnan(theirs[0].tolist()[1:]))
     np.testing.assert_array_equal(theirs["time"], ours["time"])
     force, reference = ours["plant.F"][1:], theirs["plant.F"][1:]
-    assert np.sqrt(np.mean((force - reference) ** 2)) <= 0.01 * np.sqrt(np.mean(force ** 2))
+    # the same scheme and initialization: rounding apart (tests/test_interop.py, docs/import-into-other-tools.md)
+    assert np.sqrt(np.mean((force - reference) ** 2)) < 1e-13 * np.sqrt(np.mean(force ** 2))
     # the same FMU at the same instants, but libcosim hands it times it keeps in integer nanoseconds: a time
     # one ulp off ours gives a reference one ulp off (1.9e-16 relative at most, measured), never more
     np.testing.assert_allclose(theirs["reference.F_ref"][1:], ours["reference.F_ref"][1:], rtol=4.5e-16, atol=0)
