@@ -391,11 +391,29 @@ def test_a_fault_in_a_callback_is_said_on_the_page_without_a_traceback():
 # ---- load ----------------------------------------------------------------------------------------
 
 
+def _children(pid: int) -> list[int]:
+    """The child processes of ``pid``, from each of its threads' ``children`` (a thread may end meanwhile)."""
+    children = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            children += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:  # that thread has just ended
+            pass
+    return children
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` still runs: a process that has ended but was not yet reaped (state Z) does not."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def _resident_mib(pid: int) -> float:
     """VmRSS of ``pid`` and of its children (the page's lanes, which run the redraws), in MiB."""
     total = 0.0
-    children = [int(c) for task in Path(f"/proc/{pid}/task").iterdir() for c in (task / "children").read_text().split()]
-    for process in (pid, *children):
+    for process in (pid, *_children(pid)):
         try:
             for line in Path(f"/proc/{process}/status").read_text().splitlines():
                 if line.startswith("VmRSS:"):
@@ -403,6 +421,20 @@ def _resident_mib(pid: int) -> float:
         except OSError:  # a lane that just ended
             pass
     return total
+
+
+def test_the_lanes_end_when_the_server_is_killed(serve):
+    """A server killed outright (SIGKILL: no handler of its own runs) leaves no lane behind."""
+    served = serve()
+    assert PageClient(served.base + "/").open().redraw(stop=STOP).status == 200  # the lanes have run
+    lanes = _children(served.process.pid)
+    assert lanes, "no lane process"
+    served.process.kill()
+    served.process.wait(timeout=20)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(_running(lane) for lane in lanes):
+        time.sleep(0.2)
+    assert not [lane for lane in lanes if _running(lane)], "a lane outlived the server"
 
 
 def test_eight_sessions_redrawing_at_once_get_no_error_and_memory_levels_off(page):
@@ -417,7 +449,7 @@ def test_eight_sessions_redrawing_at_once_get_no_error_and_memory_levels_off(pag
         n = 0
         while time.monotonic() < deadline:
             n += 1
-            eps = f"{0.005 + 0.0001 * (index * 1000 + n):.6g}"
+            eps = f"{0.02 + 1e-5 * (index * 1000 + n):.6g}"  # never the default 0.01, which the status leaves out
             answer = client.redraw(**{"controller.eps": eps})
             if answer.status != 200 or f"controller.eps = {eps}" not in answer.text("status"):
                 errors.append((answer.status, answer.text("status") or answer.body[:200]))

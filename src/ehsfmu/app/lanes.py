@@ -25,9 +25,16 @@ __all__ = ["Lanes"]
 
 
 def _watch_parent(parent: int) -> None:
+    """End the lane once the server is gone: nothing to run for."""
     while os.getppid() == parent:
         time.sleep(0.5)
-    os._exit(0)  # the server is gone: nothing to run for, and no exit handlers of loaded FMUs to run
+    # a thread cannot end the process's main thread, which waits for the next run: a signal can, and its
+    # handler (_end) makes that an ordinary exit, the loaded FMUs' exit handlers included
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _end(signum, frame) -> None:
+    raise SystemExit(0)
 
 
 def _prepare(packages: list[str], parent: int) -> None:
@@ -35,6 +42,7 @@ def _prepare(packages: list[str], parent: int) -> None:
     from .session import open_system
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _end)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     for package in packages:
         open_system(package, None)
