@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -249,3 +251,39 @@ def test_sampled_models_reset_to_bit_identical_runs(kind):
     assert run() == first
     assert all(math.isfinite(v) for v in first)
 
+
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def _tuning_page_rows() -> dict[float, tuple[str, str, str]]:
+    """The rows of the tuned-PI table of docs/tuning.md's "Measured" section: ``{h: (Kp, Ki, worst)}`` as printed."""
+    measured = (DOCS / "tuning.md").read_text(encoding="utf-8").split("## Measured", 1)[1]
+    rows = re.findall(r"^\| (\d(?:\.\d+)?e-\d) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \|", measured, flags=re.M)
+    return {float(h): (kp, ki, worst) for h, kp, ki, worst in rows}
+
+
+def test_the_tuned_pi_holds_the_gains_the_tuning_page_measured():
+    """TUNED_PI is the table docs/tuning.md prints for ``ehsfmu tune`` with its default 32 draws, digit for digit."""
+    from ehsfmu.studies.baselines import TUNED_PI
+
+    rows = _tuning_page_rows()
+    assert sorted(rows) == sorted(TUNED_PI)
+    for step, (kp, ki, worst) in rows.items():
+        assert (TUNED_PI[step]["controller.Kp"], TUNED_PI[step]["controller.Ki"], TUNED_PI[step]["worst"]) == \
+            (float(kp), float(ki), float(worst)), step
+
+
+def test_every_tuned_pi_the_docs_quote_is_the_one_of_the_studies():
+    """Each pair of PI gains the pages quote with six digits (``controller.Kp=...,controller.Ki=...`` or
+    ``Kp ..., Ki ...``) is the tuned PI of some step: a page left with other gains compares another baseline."""
+    from ehsfmu.studies.baselines import TUNED_PI
+
+    tuned = {(values["controller.Kp"], values["controller.Ki"]) for values in TUNED_PI.values()}
+    pattern = re.compile(r"Kp[= ](0\.\d{5,})(?: V/N)?(?:,| --set) ?(?:controller\.)?Ki[= ]([\d.]+)")
+    quoted = {}
+    for page in [*DOCS.glob("*.md"), DOCS.parent / "README.md"]:
+        for kp, ki in pattern.findall(page.read_text(encoding="utf-8")):
+            quoted.setdefault((float(kp), float(ki)), set()).add(page.name)
+    assert len(quoted) >= 2  # the pages quote the tuned PI at 1e-4 s and 1e-3 s
+    assert {pair: pages for pair, pages in quoted.items() if pair not in tuned} == {}

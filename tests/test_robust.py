@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from doc_numbers import is_printed_as
 
 from ehsfmu.models.control import HOSMC, _interpolated, model_jerk, robust_law, surface_gains, tuning_rule
 from ehsfmu.models.integrators import rk4_timed
@@ -509,3 +510,6 @@ def test_on_the_hf_plant_the_variants_beat_pi(native_ssp):
     assert rows["HOSMC ESO"]["max_error"] <= rows["PI (classical rule)"]["max_error"]
     for name in ("HOSMC integral", "HOSMC ESO"):
         assert rows[name]["max_error"] <= rows["PI tuned"]["max_error"], rows[name]
+    # the tuned PI's row of docs/robustness.md's EHSPlantHF table, to its printed digits
+    tuned = rows["PI tuned"]
+    assert is_printed_as(tuned["max_error"], "0.492") and is_printed_as(tuned["total_variation_vin"], "24.7"), tuned
