@@ -424,11 +424,17 @@ def _resident_mib(pid: int) -> float:
 
 
 def test_the_lanes_end_when_the_server_is_killed(serve):
-    """A server killed outright (SIGKILL: no handler of its own runs) leaves no lane behind."""
+    """A server killed outright (SIGKILL: no handler of its own runs) leaves no lane behind: neither the lane
+    that waits for a run nor the one whose run ends after the server, with a result nobody reads (its
+    write to the full pipe would wait for ever)."""
     served = serve()
-    assert PageClient(served.base + "/").open().redraw(stop=STOP).status == 200  # the lanes have run
+    client = PageClient(served.base + "/").open()
+    assert client.redraw(stop=STOP).status == 200  # the lanes have run
     lanes = _children(served.process.pid)
-    assert lanes, "no lane process"
+    assert len(lanes) >= 1, "no lane process"
+    long_run = threading.Thread(target=lambda: client.redraw(stop="60"), daemon=True)  # 6e5 steps, about 0.5 s
+    long_run.start()
+    time.sleep(0.2)
     served.process.kill()
     served.process.wait(timeout=20)
     deadline = time.monotonic() + 20

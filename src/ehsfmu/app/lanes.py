@@ -28,9 +28,13 @@ def _watch_parent(parent: int) -> None:
     """End the lane once the server is gone: nothing to run for."""
     while os.getppid() == parent:
         time.sleep(0.5)
-    # a thread cannot end the process's main thread, which waits for the next run: a signal can, and its
-    # handler (_end) makes that an ordinary exit, the loaded FMUs' exit handlers included
-    os.kill(os.getpid(), signal.SIGTERM)
+    # A thread cannot end the process's main thread, which waits for the next run or, with the server gone,
+    # for ever to write a result to a full pipe: a signal sent to that thread interrupts the wait, and its
+    # handler (_end) makes that an ordinary exit, the loaded FMUs' exit handlers included. Again and again:
+    # the executor's worker catches a SystemExit raised inside a run, or inside sending its result back.
+    while True:
+        signal.pthread_kill(threading.main_thread().ident, signal.SIGTERM)
+        time.sleep(0.5)
 
 
 def _end(signum, frame) -> None:
