@@ -51,7 +51,10 @@ def test_simulate_writes_the_rows_of_the_csv_bit_for_bit_one_row_group_per_block
     header, text_rows = _csv_rows(tmp_path / "run.csv")
     names, rows = _parquet_rows(tmp_path / "run.parquet")
     assert names == header and rows.shape == text_rows.shape == (30001, len(header))
-    assert rows.tobytes() == text_rows.tobytes()  # %.17g reads back to the same double: bit for bit
+    # %.17g reads back to the same double: bit for bit, but for the sign of zero, which the CSV leaves out
+    # (it writes -0.0 as 0) and Parquet keeps (the reference's d2F_ref is -0.0 at t = 0)
+    assert (rows + 0.0).tobytes() == text_rows.tobytes()
+    assert np.signbit(rows[0, header.index("reference.d2F_ref")]) and rows[0, header.index("reference.d2F_ref")] == 0
     assert pq.ParquetFile(str(tmp_path / "run.parquet")).metadata.num_row_groups == math.ceil(30001 / BLOCK)
     assert all(str(pq.read_schema(str(tmp_path / "run.parquet")).field(n).type) == "double" for n in names)
 
