@@ -432,7 +432,13 @@ def test_the_lanes_end_when_the_server_is_killed(serve):
     assert client.redraw(stop=STOP).status == 200  # the lanes have run
     lanes = _children(served.process.pid)
     assert len(lanes) >= 1, "no lane process"
-    long_run = threading.Thread(target=lambda: client.redraw(stop="60"), daemon=True)  # 6e5 steps, about 0.5 s
+    def redraw_cut_short():
+        try:
+            client.redraw(stop="60")  # 6e5 steps, about 0.5 s: the server is killed meanwhile
+        except OSError:  # its connection ends with the server (http.client's RemoteDisconnected among them)
+            pass
+
+    long_run = threading.Thread(target=redraw_cut_short, daemon=True)
     long_run.start()
     time.sleep(0.2)
     served.process.kill()
