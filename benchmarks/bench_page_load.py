@@ -13,7 +13,8 @@ answer is in (or ``--pause`` s after it: a user releases a slider about once a s
 A redraw is an error unless it answers 200 with the run's status line.
 
 Prints the machine's load (``uptime``) before and after, the redraws and errors, the latency of a
-redraw (request to full answer) as p50, p95 and max after the warm-up, and the resident memory
+redraw (request to full answer) as p50, p95 and max after the warm-up, the CPU time a redraw costs
+the server, its lanes and the clients, and the resident memory
 (VmRSS of /proc/PID/status, sampled every second) of the server's process and of it with its
 lanes (the worker processes that run the redraws): at the end of the warm-up, its greatest after
 it, at the end, and the least-squares slope after the warm-up.
@@ -55,8 +56,28 @@ def children(pid: int) -> list[int]:
     """The child processes of ``pid`` (the page's lanes)."""
     found = []
     for task in Path(f"/proc/{pid}/task").iterdir():
-        found += [int(child) for child in (task / "children").read_text().split()]
+        try:
+            found += [int(child) for child in (task / "children").read_text().split()]
+        except OSError:  # that thread of the server has just ended
+            pass
     return found
+
+
+def cpu_seconds(pid: int) -> float:
+    """User and system CPU time of process ``pid`` so far [s], from /proc/PID/stat."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def tree_cpu(pid: int) -> tuple[float, float]:
+    """``(server, its lanes)`` CPU time so far [s] (a lane that just ended counts no more)."""
+    lanes = 0.0
+    for child in children(pid):
+        try:
+            lanes += cpu_seconds(child)
+        except (OSError, IndexError):
+            pass
+    return cpu_seconds(pid), lanes
 
 
 def tree_mib(pid: int) -> tuple[float, float]:
@@ -169,12 +190,14 @@ def main() -> int:
 
         sampler = threading.Thread(target=sample, daemon=True)
         sampler.start()
+        cpu_before, own_before = tree_cpu(process.pid), sum(os.times()[:2])
         clients = [threading.Thread(target=client_loop, args=(url, i, args.stop, deadline, args.pause, redraws, errors))
                    for i in range(args.sessions)]
         for thread in clients:
             thread.start()
         for thread in clients:
             thread.join()
+        cpu_after, own_after = tree_cpu(process.pid), sum(os.times()[:2])
         done.set()
         sampler.join()
         memory.append((time.monotonic() - began, *tree_mib(process.pid)))
@@ -197,6 +220,11 @@ def main() -> int:
     if latencies:
         print(f"redraw latency after the warm-up ({len(latencies)} redraws): p50 {percentile(latencies, 0.5):.3f} s, "
               f"p95 {percentile(latencies, 0.95):.3f} s, max {max(latencies):.3f} s")
+    if redraws:
+        per = [1e3 * (after - before) / len(redraws) for before, after in zip((*cpu_before, own_before),
+                                                                                (*cpu_after, own_after))]
+        print(f"CPU per redraw (the whole load): server {per[0]:.1f} ms, lanes {per[1]:.1f} ms, "
+              f"the clients (this process) {per[2]:.1f} ms")
     for column, what in ((1, "server process"), (2, "server and its lanes")):
         series = [(row[0], row[column]) for row in memory]
         after = [(t, m) for t, m in series if t >= args.warm_up]
