@@ -8,7 +8,7 @@ Variables: ``INTERFACES["HOSMCController"]`` of ehsfmu.models.interfaces.
 from pythonfmu import Fmi2Slave
 
 from ehsfmu.fmi.adapter import SampledController, release_shipped_package
-from ehsfmu.models.sampled_control import controller_model, step_warning
+from ehsfmu.models.sampled_control import controller_model, controller_step_warning
 from ehsfmu.models.interfaces import INTERFACES
 
 INTERFACE = INTERFACES["HOSMCController"]
@@ -23,7 +23,7 @@ class HOSMCController(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.controller = SampledController(self, INTERFACE, controller_model, _diagnostics, step_warning)
+        self.controller = SampledController(self, INTERFACE, controller_model, _diagnostics, controller_step_warning)
         self.variables = self.controller.variables
 
     def setup_experiment(self, start_time, stop_time, tolerance):

@@ -96,3 +96,66 @@ def test_do_step_returns_warning_once_then_ok(built, version):
     fmu.terminate()
     fmu.freeInstance()
     assert [int(s) for s in statuses] == [1, 0, 0]
+
+
+#: A host that changes its step: three steps of 0.5 ms, then 1 ms (FMI 2.0, fmpy's raw calls; its default
+#: logger prints each message as "[WARNING] ..."): the statuses, then the messages, one a line.
+_CHANGING_HOST = """
+import sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2True
+
+path = sys.argv[1]
+description = read_model_description(path)
+fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(path), instanceName="changing",
+                modelIdentifier=description.coSimulation.modelIdentifier)
+fmu.instantiate(loggingOn=True)
+fmu.setupExperiment(startTime=0.0)
+fmu.enterInitializationMode()
+fmu.setInteger([next(v for v in description.modelVariables if v.name == "design").valueReference], [1])
+fmu.exitInitializationMode()
+statuses, t = [], 0.0
+for h in (5e-4, 5e-4, 5e-4, 1e-3, 1e-3):
+    statuses.append(int(fmu.fmi2DoStep(fmu.component, t, h, fmi2True)))
+    t += h
+fmu.terminate()
+fmu.freeInstance()
+print("statuses", *statuses)
+"""
+
+
+@pytest.mark.parametrize("edition", ["pythonfmu", "native"])
+def test_a_host_that_changes_the_step_of_the_sampled_design_is_told_once(built, edition):
+    """The design keeps the period, gains and derivative estimates of its first step: a later step that
+    differs returns Warning once, naming both steps, in both FMI 2.0 editions (the same text)."""
+    path = built / "fmus" / FOLDERS[edition] / "HOSMCController.fmu"
+    done = subprocess.run([sys.executable, "-c", _CHANGING_HOST, str(path)], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[-1] == "statuses 0 0 0 1 0", done.stdout
+    warned = [line for line in lines if line.startswith("[WARNING]")]
+    assert len(warned) == 1, done.stdout
+    assert "communication step size = 0.001 s differs from the first, 0.0005 s, which the sampled-data design" in \
+        warned[0]
+
+
+def test_the_step_change_warning_is_the_python_text(built):
+    """controller_step_warning against HOSMCController_step_warning through the native FMU's log, and the
+    paper's law (which makes nothing for its first step) never warns of a change."""
+    from ehsfmu.models.parameters import ControllerParameters
+    from ehsfmu.models.sampled_control import SampledHOSMC, controller_model, controller_step_warning
+
+    model = SampledHOSMC(ControllerParameters(design=1))
+    model.sample(0.0, (1200.0, 0.0, 0.0, 0.0))
+    model.advance(5e-4)
+    assert controller_step_warning(5e-4, model) is None
+    text = controller_step_warning(1e-3, model)
+    path = built / "fmus" / "native" / "HOSMCController.fmu"
+    done = subprocess.run([sys.executable, "-c", _CHANGING_HOST, str(path)], capture_output=True, text=True,
+                          timeout=120)
+    assert f"[WARNING] {text}" in done.stdout.splitlines(), done.stdout
+    paper = controller_model(ControllerParameters())
+    paper.sample(0.0, (1200.0, 0.0, 0.0, 0.0))
+    paper.advance(1e-4)
+    assert controller_step_warning(1e-4 / 2, paper) is None

@@ -569,9 +569,10 @@ class SampledController(_ModelLife):
     publish : callable
         ``publish(model) -> tuple`` of the diagnostic values.
     warning : callable, optional
-        ``warning(step_size, params) -> str | None``: the warning logged (once per initialization, after
+        ``warning(step_size, model) -> str | None``: the warning logged (once per initialization, after
         the first successful step it concerns) when the step lies outside the range the model was shown to
-        hold at, as the native harness logs its model's step warning.
+        hold at, or differs from the step the model was made for, as the native harness logs its model's
+        step warning.
     """
 
     def __init__(self, slave, interface, model, publish, warning=None):
@@ -588,7 +589,7 @@ class SampledController(_ModelLife):
     def step(self, current_time: float, step_size: float) -> bool:
         done = super().step(current_time, step_size)
         if done and self.warning is not None and not self.warned and self.model is not None:
-            message = self.warning(step_size, self.model.params)
+            message = self.warning(step_size, self.model)
             if message is not None:
                 self.warned = True  # once: a host at its own fixed step would otherwise hear it every step
                 self.slave.log(message, Fmi2Status.warning)

@@ -103,7 +103,8 @@ from .parameters import ControllerParameters
 from .plant import coupling_gains
 
 __all__ = ["VALIDATED_STEPS", "start_transient_rhs", "feedback_schedule", "implicit_gains", "implicit_reaching", "slow_gain",
-           "feedforward", "held_feedback", "backward_derivatives", "SampledHOSMC", "controller_model", "step_warning"]
+           "feedforward", "held_feedback", "backward_derivatives", "SampledHOSMC", "controller_model", "step_warning",
+           "controller_step_warning"]
 
 #: Communication steps [s] over which each form was shown to hold (ehsfmu.studies.rate: it tracks, no
 #: failure, no chatter on the nominal cases, the ±20 % draws and the realistic actuator; the paper's
@@ -207,6 +208,21 @@ def step_warning(step: float, p: ControllerParameters) -> str | None:
     shown = f"{low:g} .. {high:g} s" if low > 0.0 else f"up to {high:g} s"
     return (f"communication step size = {step!r} s lies outside the range where this controller form "
             f"({form}) was shown to hold: {shown}")
+
+
+def controller_step_warning(step: float, model) -> str | None:
+    """The warning an FMU logs after a step of ``model`` (:class:`HOSMC` or :class:`SampledHOSMC`).
+
+    For the sampled-data design, a step other than its first: the feedback period, the implicit gains,
+    the mid-step feedforward and the backward differences stay those of the first step (made for it,
+    :meth:`SampledHOSMC.advance`), so a host that changes its step is told. Else :func:`step_warning`.
+    """
+    first = getattr(model, "step", 0.0) if model.params.design == 1 else 0.0
+    if first > 0.0 and abs(step - first) > 1e-9 * first:
+        return (f"communication step size = {step!r} s differs from the first, {first!r} s, which the sampled-data "
+                "design made its feedback period, gains and derivative estimates for: they stay the first "
+                "step's (initialize the FMU again to change the step)")
+    return step_warning(step, model.params)
 
 
 class SampledHOSMC:

@@ -552,6 +552,17 @@ ModelStatus HOSMCController_initialize(HOSMCControllerInstance *m, double start_
 
 int HOSMCController_step_warning(const HOSMCControllerInstance *m, double step_size, char *message, size_t size)
 {
+    /* controller_step_warning: the sampled-data design keeps what it made for its first step */
+    const double first = m->params.design == 1 ? m->sampled.step : 0.0;
+    if (first > 0.0 && fabs(step_size - first) > 1e-9 * first) {
+        char a[32], b[32];
+        model_fail(MODEL_OK, message, size,
+                   "communication step size = %s s differs from the first, %s s, which the sampled-data design "
+                   "made its feedback period, gains and derivative estimates for: they stay the first step's "
+                   "(initialize the FMU again to change the step)",
+                   repr_double(step_size, a), repr_double(first, b));
+        return 1;
+    }
     return step_warning(step_size, &m->params, message, size);
 }
 
