@@ -389,24 +389,15 @@ def trivial_package(workdir: Path) -> Path:
     """
     from pythonfmu import FmuBuilder
 
-    from ehsfmu.fmi.pythonfmu_edition import STATUS_LAYER_INNER, compile_status_layer
+    from ehsfmu.fmi.pythonfmu_edition import compile_status_layer, repack
 
     layer = compile_status_layer(workdir)
 
     def with_layer(fmu: Path) -> Path:
         if layer is None:  # no C compiler: pythonfmu's binary as it is
             return fmu
-        target = fmu.parent / "layered" / fmu.name
-        target.parent.mkdir(exist_ok=True)
-        binary = f"binaries/linux64/{fmu.stem}.so"
-        with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as out:
-            for item in source.infolist():
-                data = source.read(item.filename)
-                if item.filename == binary:
-                    out.writestr(f"binaries/linux64/{STATUS_LAYER_INNER}", data)
-                    data = layer.read_bytes()
-                out.writestr(item.filename, data)
-        return target
+        (fmu.parent / "layered").mkdir(exist_ok=True)
+        return repack(fmu, fmu.parent / "layered" / fmu.name, layer)
 
     system = read_ssp(SSP)
     root = ET.parse(ROOT / "ssp" / "EHSForceControl.ssd").getroot()

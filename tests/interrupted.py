@@ -1,7 +1,8 @@
-"""A sweep interrupted with Ctrl-C after its first run, as from a terminal (a pseudo-terminal here).
+"""Runs interrupted with Ctrl-C: a sweep after its first run, as from a terminal (a pseudo-terminal
+here), and a long simulate once its output has grown.
 
-Shared by the tests of the CSV and the Parquet sweep output: the progress bar runs on the terminal,
-and SIGINT reaches the sweep as a user's Ctrl-C does.
+Shared by the tests of the CSV and the Parquet output: the progress bar runs on the terminal, and
+SIGINT reaches the command as a user's Ctrl-C does.
 """
 from __future__ import annotations
 
@@ -37,3 +38,17 @@ def interrupted_sweep(ssp, output) -> tuple[int, str]:
         pass
     os.close(controller)
     return process.returncode, seen
+
+
+def interrupted_simulate(ssp, output) -> tuple[int, str]:
+    """Run a 1000 s ``ehsfmu simulate`` of fig3 into ``output``, Ctrl-C once it holds 2 MB: (exit status, stderr)."""
+    process = subprocess.Popen([sys.executable, "-m", "ehsfmu.cli", "simulate", str(ssp), "--scenario", "fig3",
+                                "--stop", "1000", "--output", str(output)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 120
+    while (not output.exists() or output.stat().st_size < 2_000_000) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    return process.returncode, stderr

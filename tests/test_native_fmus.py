@@ -390,39 +390,34 @@ def test_the_sampled_design_s_serialized_state_restores_another_instance_bit_ide
         fmu.close()
 
 
-def test_the_sampled_design_over_variable_steps_gives_the_pythonfmu_fmus_outputs(built):
-    """design = 1 takes its feedback period from the first step; later steps of other sizes (with RK4
-    sub-steps) run the same in both editions, bit for bit."""
-    sizes = [1e-3, 3e-4, 2e-3, 1e-3, 7e-4, 1.5e-3]
+def _variable_step_traces(built, name: str, sizes: list[float], **parameters) -> list[np.ndarray]:
+    """The outputs after each step of ``sizes`` (the host's time summed, as a variable-step host does), per
+    edition (EDITIONS' order), with the FMU's test inputs and ``parameters``."""
     rows = []
     for edition in EDITIONS:
-        fmu = _Fmu(_fmu(built, "HOSMCController", edition), **SAMPLED)
-        fmu.set(**INPUTS["HOSMCController"])
+        fmu = _Fmu(_fmu(built, name, edition), **parameters)
+        fmu.set(**INPUTS[name])
         t, trace = 0.0, []
-        for h in sizes * 4:
+        for h in sizes:
             fmu.fmu.doStep(t, h)
             t += h
             trace.append(fmu.get())
         rows.append(np.array(trace))
         fmu.close()
+    return rows
+
+
+def test_the_sampled_design_over_variable_steps_gives_the_pythonfmu_fmus_outputs(built):
+    """design = 1 takes its feedback period from the first step; later steps of other sizes (with RK4
+    sub-steps) run the same in both editions, bit for bit."""
+    rows = _variable_step_traces(built, "HOSMCController", [1e-3, 3e-4, 2e-3, 1e-3, 7e-4, 1.5e-3] * 4, **SAMPLED)
     assert np.all(np.isfinite(rows[1]))
     assert np.array_equal(rows[1].view(np.uint64), rows[0].view(np.uint64))
 
 
 @pytest.mark.parametrize("name", ["EHSPlant", "HOSMCController", "PIOBCController"])
 def test_variable_communication_steps_with_sub_steps_give_the_pythonfmu_fmus_outputs(built, name):
-    sizes = [1e-4, 3e-4, 2.5e-5, 1e-3, 7e-5, 1e-4, 4.5e-4, 2e-4]
-    rows = []
-    for edition in EDITIONS:
-        fmu = _Fmu(_fmu(built, name, edition))
-        fmu.set(**INPUTS[name])
-        t, trace = 0.0, []
-        for h in sizes * 3:
-            fmu.fmu.doStep(t, h)
-            t += h
-            trace.append(fmu.get())
-        rows.append(np.array(trace))
-        fmu.close()
+    rows = _variable_step_traces(built, name, [1e-4, 3e-4, 2.5e-5, 1e-3, 7e-5, 1e-4, 4.5e-4, 2e-4] * 3)
     assert np.all(np.isfinite(rows[1]))
     np.testing.assert_array_equal(rows[1], rows[0])  # bit for bit
 

@@ -10,14 +10,12 @@ from __future__ import annotations
 import csv
 import math
 import re
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
-from interrupted import interrupted_sweep
+from interrupted import interrupted_simulate, interrupted_sweep
 
 pq = pytest.importorskip("pyarrow.parquet", reason="Parquet output needs the [parquet] extra (pyarrow)")
 
@@ -91,15 +89,8 @@ def test_an_fmu_failing_midway_leaves_a_readable_parquet_file_with_the_rows_befo
 
 def test_ctrl_c_during_a_long_run_leaves_a_readable_parquet_file(native_ssp, tmp_path):
     output = tmp_path / "long.parquet"
-    process = subprocess.Popen([*CLI, "simulate", str(native_ssp), "--scenario", "fig3", "--stop", "1000",
-                                "--output", str(output)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.monotonic() + 120
-    while (not output.exists() or output.stat().st_size < 2_000_000) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    process.send_signal(signal.SIGINT)
-    _, stderr = process.communicate(timeout=60)
-    assert process.returncode == 130, stderr
+    returncode, stderr = interrupted_simulate(native_ssp, output)
+    assert returncode == 130, stderr
     assert stderr.count("\n") == 1 and "interrupted at t = " in stderr
     _assert_rows_up_to_the_end(output, stderr)
 

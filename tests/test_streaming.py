@@ -5,10 +5,8 @@ import csv
 import math
 import os
 import pty
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -16,6 +14,7 @@ import pytest
 from ehsfmu.cosim.master import MAX_STEPS, CoSimulation, TimeGrid
 from ehsfmu.cosim.results import ArraySink, CsvSink, Decimated
 from ehsfmu.studies.metrics import MetricsSink, tracking_metrics
+from interrupted import interrupted_simulate
 
 CLI = [sys.executable, "-m", "ehsfmu.cli"]
 #: Runs ehsfmu's CLI, then prints the process's peak resident memory [kB] on the last line of stdout.
@@ -136,15 +135,8 @@ def test_a_200_s_run_decimated_to_10_ms_has_every_row_the_metrics_of_every_step_
 @pytest.mark.fmu
 def test_ctrl_c_during_a_long_run_leaves_a_readable_file_whose_last_row_is_complete(native_ssp, tmp_path):
     output = tmp_path / "long.csv"
-    process = subprocess.Popen([*CLI, "simulate", str(native_ssp), "--scenario", "fig3", "--stop", "1000",
-                                "--output", str(output)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.monotonic() + 120
-    while (not output.exists() or output.stat().st_size < 2_000_000) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    process.send_signal(signal.SIGINT)
-    _, stderr = process.communicate(timeout=60)
-    assert process.returncode == 130, stderr
+    returncode, stderr = interrupted_simulate(native_ssp, output)
+    assert returncode == 130, stderr
     assert stderr.count("\n") == 1 and "interrupted at t = " in stderr and "rows before it are in" in stderr
     assert_complete_csv(output.read_bytes(), "the {} rows before it are in", stderr)
 

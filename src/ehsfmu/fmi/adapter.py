@@ -302,6 +302,15 @@ class FmuVariables:
         for name, value in values.items():
             setattr(self.slave, name, value)
 
+    def published(self, publish) -> dict[str, float]:
+        """The outputs ``publish()`` writes onto the slave; the slave's own outputs are left as they were."""
+        saved = self.outputs()
+        try:
+            publish()
+            return self.outputs()
+        finally:
+            self.restore_outputs(saved)
+
     def guarded_step(self, current_time: float, step_size: float, advance, undo=None, state=None) -> bool:
         """One doStep: the checks of :meth:`begin_step`, ``advance()``, the FMU's new time.
 
@@ -452,12 +461,8 @@ class TimeSignal:
 
     def _initial_outputs(self) -> dict[str, float]:
         """What :meth:`initialize` would publish, leaving the slave as it is."""
-        saved = self.variables.outputs()
-        try:
-            self._publish(self.variables.time, self.variables.parameter_set(self.parameters))
-            return self.variables.outputs()
-        finally:
-            self.variables.restore_outputs(saved)
+        variables = self.variables
+        return variables.published(lambda: self._publish(variables.time, variables.parameter_set(self.parameters)))
 
     def initialize(self) -> None:
         self.variables.leave_initialization()
@@ -510,14 +515,12 @@ class _ModelLife:
 
     def _initial_outputs(self) -> dict[str, float]:
         """What :meth:`initialize` would publish, from a model of its own; the slave is left as it is."""
-        saved_model, saved_outputs = self.model, self.variables.outputs()
+        saved_model = self.model
         try:
             self.model = self.model_class(self.variables.parameter_set(self.parameters))
-            self._publish()
-            return self.variables.outputs()
+            return self.variables.published(self._publish)
         finally:
             self.model = saved_model
-            self.variables.restore_outputs(saved_outputs)
 
     def initialize(self) -> None:
         self.variables.leave_initialization()

@@ -30,7 +30,7 @@ from pathlib import Path
 
 from .model_description import SI_UNITS, complete_model_description
 
-__all__ = ["FMU_SCRIPTS", "runtime_files", "build_fmu", "compile_status_layer", "STATUS_LAYER_INNER"]
+__all__ = ["FMU_SCRIPTS", "runtime_files", "build_fmu", "repack", "compile_status_layer", "STATUS_LAYER_INNER"]
 
 #: File name of pythonfmu's binary inside an FMU whose binary is the status layer.
 STATUS_LAYER_INNER = "pythonfmu-export.so"
@@ -122,15 +122,24 @@ def build_fmu(script: Path, dest: Path, status_layer: Path | None = None) -> Pat
             shutil.copy2(file, target)
         built = FmuBuilder.build_FMU(script, dest=Path(tmp), project_files=[staged],
                                      needsExecutionTool=False, canGetAndSetFMUstate=True)
-        target = dest / built.name
         units = _load_units(script)
-        with zipfile.ZipFile(built) as source, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as out:
-            for item in source.infolist():
-                data = source.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    data = complete_model_description(data, units)
-                if status_layer is not None and item.filename == f"binaries/linux64/{script.stem}.so":
-                    out.writestr(f"binaries/linux64/{STATUS_LAYER_INNER}", data)
-                    data = status_layer.read_bytes()
-                out.writestr(item.filename, data)
+        return repack(built, dest / built.name, status_layer, lambda data: complete_model_description(data, units))
+
+
+def repack(built: Path, target: Path, status_layer: Path | None = None, description=None) -> Path:
+    """Copy the pythonfmu FMU ``built`` to ``target``, with ``status_layer`` as its linux64 binary.
+
+    pythonfmu's binary then moves beside the layer as :data:`STATUS_LAYER_INNER`;
+    ``description(bytes) -> bytes``, if given, rewrites ``modelDescription.xml``.
+    """
+    binary = f"binaries/linux64/{Path(built).stem}.so"
+    with zipfile.ZipFile(built) as source, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as out:
+        for item in source.infolist():
+            data = source.read(item.filename)
+            if description is not None and item.filename == "modelDescription.xml":
+                data = description(data)
+            if status_layer is not None and item.filename == binary:
+                out.writestr(f"binaries/linux64/{STATUS_LAYER_INNER}", data)
+                data = status_layer.read_bytes()
+            out.writestr(item.filename, data)
     return target
