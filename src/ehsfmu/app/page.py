@@ -704,6 +704,42 @@ def _add_control_callbacks(app, names: dict[str, str]) -> None:
         State({"type": "slider", "key": MATCH}, "max"), prevent_initial_call=True)
 
 
+def _session_run(state, package: str, scenario, controls, values: dict, parameters: dict, step: float,
+                 stop: float, with_continuous: bool):
+    """``(outcome, continuous traces or None, run seconds, decimation seconds)`` of a tab's redraw.
+
+    The session's last outcome again when the values make the same run (no time spent); the
+    continuous law's traces when asked for and the package has the paper's plant, kept for that run.
+    ``parameters`` are ``overrides(controls, values)``.
+    """
+    key = run_key(package, scenario, parameters, step, stop)
+    if state.last is not None and state.last["key"] == key:
+        outcome, run_seconds, decimation_seconds = state.last, 0.0, 0.0
+    else:
+        outcome = tab_run(package, scenario, controls, values, step, stop)
+        state.last = kept_of(outcome)
+        run_seconds, decimation_seconds = outcome["run_seconds"], outcome["decimation_seconds"]
+    continuous = None
+    if with_continuous and has_paper_plant(package):
+        if key not in state.continuous:
+            state.continuous = {key: continuous_traces(package, scenario, parameters, stop)}
+        continuous = state.continuous[key]
+    return outcome, continuous, run_seconds, decimation_seconds
+
+
+def _run_status(outcome: dict, package_name: str, scenario, step: float, stop: float, parameters: dict):
+    """The status line of a redraw: the FMU's failure and the rows drawn, or the run and the values changed."""
+    from dash import html
+
+    failure = outcome["failure"]
+    if failure:
+        return html.Div(f"FMU failure at t = {failure[1]:.6g} s: {failure[0]} — the {outcome['rows']} rows up "
+                        "to it are drawn", className="failure", id="failure")
+    return html.Div(f"{package_name}, scenario {scenario}, {round(stop / step)} steps of {step:g} s"
+                    + (f"; changed: {', '.join(f'{k} = {_text(v)}' for k, v in parameters.items())}"
+                       if parameters else ""), id="ok")
+
+
 def _add_redraw_callbacks(app, names: dict[str, str]) -> None:
     """The run and its plot after every change; pins."""
     import dash
@@ -752,20 +788,9 @@ def _add_redraw_callbacks(app, names: dict[str, str]) -> None:
                     pins_text)
         shown = show if isinstance(show, list) else []
         parameters = overrides(controls, values)
-        key = run_key(package, scenario, parameters, step, stop)
         try:
-            if state.last is not None and state.last["key"] == key:
-                outcome = state.last
-                run_seconds = decimation_seconds = 0.0
-            else:
-                outcome = tab_run(package, scenario, controls, values, step, stop)
-                state.last = kept_of(outcome)
-                run_seconds, decimation_seconds = outcome["run_seconds"], outcome["decimation_seconds"]
-            continuous = None
-            if "continuous" in shown and has_paper_plant(package):
-                if key not in state.continuous:
-                    state.continuous = {key: continuous_traces(package, scenario, parameters, stop)}
-                continuous = state.continuous[key]
+            outcome, continuous, run_seconds, decimation_seconds = _session_run(
+                state, package, scenario, controls, values, parameters, step, stop, "continuous" in shown)
         except Exception as error:  # anything but an FMU failure (which run_once reports): said, not raised
             print(f"ehsfmu app: run failed: {type(error).__name__}: {error}", file=sys.stderr, flush=True)
             status = html.Div(f"the run failed: {type(error).__name__}: {_cut(str(error))} — the plot shows the "
@@ -776,13 +801,7 @@ def _add_redraw_callbacks(app, names: dict[str, str]) -> None:
         fig = figure(outcome["traces"], state.pins, "estimate" in shown, continuous,
                      failure[1] if failure else None)
         figure_seconds = time.perf_counter() - built
-        if failure:
-            status = html.Div(f"FMU failure at t = {failure[1]:.6g} s: {failure[0]} — the {outcome['rows']} rows up "
-                              "to it are drawn", className="failure", id="failure")
-        else:
-            status = html.Div(f"{names[package]}, scenario {scenario}, {round(stop / step)} steps of {step:g} s"
-                              + (f"; changed: {', '.join(f'{k} = {_text(v)}' for k, v in parameters.items())}"
-                                 if parameters else ""), id="ok")
+        status = _run_status(outcome, names[package], scenario, step, stop, parameters)
         timing = (f"server {1e3 * (time.perf_counter() - started):.0f} ms: run {1e3 * run_seconds:.0f} ms, "
                   f"decimation {1e3 * decimation_seconds:.1f} ms, figure {1e3 * figure_seconds:.1f} ms")
         return (fig, metrics_text(outcome["metrics"]), status, timing, refusals, "", "", pins_text)
