@@ -33,6 +33,7 @@ __all__ = [
     "PIOBCParameters",
     "PIParameters",
     "PlantHFParameters",
+    "LoadCellParameters",
     "SWITCHING_LAWS",
     "OBSERVERS",
     "DISTURBANCE_REJECTION",
@@ -293,6 +294,11 @@ class ControllerParameters:
     valve_bandwidth: float = _field(0.0, "rad/s", "natural frequency of the servo valve in design 1's model "
                                     "(0: an ideal valve)", low=0.0, low_open=False)
     valve_damping: float = _field(0.7, "1", "damping ratio of the servo valve in design 1's model", low=0.0)
+    # The sensor design 1 is told (ehsfmu.models.sampled_control): appended so that the value references above stay.
+    sensor_noise: float = _field(0.0, "N", "standard deviation of the force reading's noise, quantization "
+                                 "included (design 1; 0: a perfect sensor)", low=0.0, low_open=False, high=1e4)
+    measurement_delay: int = _field(0, "", "whole communication steps by which the force reading lags the "
+                                    "force (design 1)", low=0, low_open=False, high=16)
 
     def __post_init__(self):
         validate(self)
@@ -355,6 +361,9 @@ class PIParameters:
     saturate_output: bool = _field(True, "", "clip the output voltage to +-Vmax (anti-windup by "
                                    "conditional integration)")
     Vmax: float = _field(10.0, "V", "output voltage limit, used when saturate_output is set", low=0.0)
+    # Appended so that the value references above stay.
+    filter_cutoff: float = _field(0.0, "Hz", "cutoff of the first-order low-pass on F_meas (0: no filter)",
+                                  low=0.0, low_open=False, high=1e5)
 
     def __post_init__(self):
         validate(self)
@@ -382,6 +391,33 @@ class DisturbanceParameters:
     d1_amplitude: float = _field(10.0, "N/s2", "amplitude of the mismatched disturbance d1")
     d2_amplitude: float = _field(100.0, "N/s", "amplitude of the matched disturbance d2")
     omega: float = _field(1.0, "rad/s", "angular frequency of both disturbances", low=0.0, low_open=False)
+
+    def __post_init__(self):
+        validate(self)
+
+
+@dataclass(frozen=True)
+class LoadCellParameters:
+    """The force sensor between the plant and the controller (:mod:`ehsfmu.models.sensor`).
+
+    A load cell and its amplifier (noise, bias), an optional first-order anti-alias filter,
+    an ADC (range and quantization step) and a delay of whole communication steps. All
+    defaults give a perfect sensor: the reading is the force.
+    """
+
+    noise_std: float = _field(0.0, "N", "standard deviation of the Gaussian noise, white at the samples",
+                              low=0.0, low_open=False, high=1e6)
+    seed: int = _field(0, "", "seed of the noise (sample k is a function of seed and k alone)",
+                       low=0, low_open=False, high=2 ** 31 - 1)
+    resolution: float = _field(0.0, "N", "quantization step of the ADC (0: none)", low=0.0, low_open=False,
+                               high=1e6)
+    full_scale: float = _field(0.0, "N", "range of the ADC, the reading clipped to +-full_scale (0: none)",
+                               low=0.0, low_open=False)
+    delay_samples: int = _field(0, "", "whole communication steps by which the reading lags the force",
+                                low=0, low_open=False, high=16)
+    bias: float = _field(0.0, "N", "constant offset of the reading")
+    filter_cutoff: float = _field(0.0, "Hz", "cutoff of the first-order anti-alias filter (0: none)",
+                                  low=0.0, low_open=False, high=1e6)
 
     def __post_init__(self):
         validate(self)
