@@ -1,4 +1,4 @@
-"""The pure models: physics, observers, control laws, signals and their parameter sets.
+"""The pure models: physics, observers, control laws, signals, the load cell and their parameter sets.
 
 Standard library and numpy only: no FMI, scipy or matplotlib import. These modules are
 the reference implementation of the paper's equations (each module's docstring states
