@@ -51,7 +51,8 @@ from pythonfmu.enums import Fmi2Status
 
 from ..models.interfaces import failure_message, parameter_variables
 
-__all__ = ["FmuVariables", "TimeSignal", "SampledController", "SteppedPlant", "release_shipped_package"]
+__all__ = ["FmuVariables", "TimeSignal", "SampledController", "SteppedPlant", "SampledSensor",
+           "release_shipped_package"]
 
 
 class FmuVariables:
@@ -624,6 +625,24 @@ class SteppedPlant(_ModelLife):
     def _publish(self) -> None:
         for name, value in self.model.outputs().items():
             setattr(self.slave, name, value)
+
+
+class SampledSensor(_ModelLife):
+    """Life cycle of a sensor slave around a sampled model (by composition).
+
+    The model (``ehsfmu.models.sensor.LoadCell``) offers ``advance(h)`` and ``sample(F) -> reading``
+    and keeps the noise of its last sample as ``noise``. At the end of initialization and of
+    every doStep the input ``F`` is sampled; the slave's outputs are ``F_meas`` (the reading)
+    and ``noise``.
+    """
+
+    def _advance(self, step_size: float) -> None:
+        self.model.advance(step_size)
+
+    def _publish(self) -> None:
+        slave = self.slave
+        reading = self.model.sample(slave.F)
+        slave.F_meas, slave.noise = reading, self.model.noise
 
 
 def release_shipped_package(script: str) -> list[str]:

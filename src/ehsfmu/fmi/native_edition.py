@@ -53,7 +53,8 @@ NATIVE_DIR = Path(__file__).resolve().parent / "native"
 #: The C model file (``native/models/<module>.c``) that implements each FMU.
 MODEL_MODULES = {"EHSPlant": "plant", "EHSPlantHF": "plant_hf", "HOSMCController": "control",
                  "PIOBCController": "backstepping", "PIController": "pi_control",
-                 "ForceReference": "reference", "DisturbanceSource": "disturbance"}
+                 "ForceReference": "reference", "DisturbanceSource": "disturbance",
+                 "LoadCell": "sensor"}
 #: Compiler flags of every native build: C99, every warning an error, IEEE arithmetic as written.
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fno-fast-math",
           "-ffp-contract=off", "-fvisibility=hidden")
@@ -405,7 +406,7 @@ def build_native_editions(folders: dict, extra_flags=(), toolchains=TOOLCHAINS, 
     toolchains : sequence of Toolchain
         The platforms to build for; the host's (:data:`~ehsfmu.fmi.toolchains.HOST`) must be one.
     names : sequence of str, optional
-        The FMUs to build (default: all seven).
+        The FMUs to build (default: all of them).
 
     Raises
     ------

@@ -37,7 +37,7 @@ STATUS_LAYER_INNER = "pythonfmu-export.so"
 
 #: The FMUs of the project, by adapter script in fmus/.
 FMU_SCRIPTS = ("EHSPlant", "EHSPlantHF", "HOSMCController", "PIOBCController", "PIController", "ForceReference",
-               "DisturbanceSource")
+               "DisturbanceSource", "LoadCell")
 
 #: The package's own files that travel inside every pythonfmu FMU: the pure models and the
 #: adapter helpers (the package ``__init__`` files import nothing else).

@@ -26,6 +26,9 @@ initializes, and is declared with the table (``initial_dependencies``):
 - the PIOBC law likewise: ``Vin`` on ``F_ref`` .. ``d3F_ref``;
 - the PI samples ``e = F_ref - F_meas`` and ``Vin = Kp e + integral``: both on ``F_meas``
   and ``F_ref``; the integrator starts at 0;
+- the load cell (:mod:`ehsfmu.models.sensor`) samples its input: ``F_meas`` depends on ``F``
+  (its first reading is that of the force set in initialization mode), the diagnostic
+  ``noise`` on nothing;
 - the reference and the disturbance source have no inputs.
 
 A perturbation test checks each declaration on the FMUs (perturb each input in
@@ -38,8 +41,8 @@ from dataclasses import dataclass, fields, is_dataclass
 from typing import NamedTuple
 
 from .parameters import describe_range
-from .parameters import (ControllerParameters, DisturbanceParameters, PIOBCParameters, PIParameters,
-                         PlantHFParameters, PlantParameters, ReferenceParameters)
+from .parameters import (ControllerParameters, DisturbanceParameters, LoadCellParameters, PIOBCParameters,
+                         PIParameters, PlantHFParameters, PlantParameters, ReferenceParameters)
 
 __all__ = ["Interface", "Variable", "parameter_variables", "failure_message", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "PLANT_INPUTS", "INTERFACES"]
 
@@ -172,4 +175,9 @@ INTERFACES = {interface.name: interface for interface in (
     Interface("DisturbanceSource", "Disturbances d1 = A1 cos(omega t), d2 = A2 cos(omega t) of eq. (31)",
               DisturbanceParameters, (), (("d1", "N/s2", "mismatched disturbance on d2F/dt2, eq. (31)"),
                                           ("d2", "N/s", "matched disturbance on dFh/dt, eq. (31)"))),
+    Interface("LoadCell", "Force sensor: load cell noise, anti-alias filter, bias, ADC range and quantization, "
+              "delay of whole communication steps", LoadCellParameters, (("F", "N", "force on the load cell"),),
+              (("F_meas", "N", "measured force, the reading"),
+               ("noise", "N", "noise of the reading's sample (before filter, ADC and delay)")),
+              initial_dependencies=(("F_meas", ("F",)),)),
 )}
