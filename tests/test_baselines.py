@@ -164,6 +164,86 @@ def test_pi_without_limit_is_linear():
     assert controller.sample(0.0, (1200.0, 0, 0, 0)) == pytest.approx(240.0)
 
 
+def _pi_run(params: PIParameters, steps: int = 3000, step: float = 1e-4) -> list[float]:
+    """The PI on the paper's plant, fig3's reference: the held voltage of every step."""
+    plant, controller, outputs = Plant(PlantParameters()), PIForceController(params), []
+    for k in range(steps):
+        v_in = controller.sample(plant.outputs()["F"], sine_reference(k * step, 1200.0, 200.0, 2.0))
+        outputs.append(v_in)
+        plant.advance(step, v_in)
+        controller.advance(step)
+    return outputs
+
+
+def test_pi_without_its_filter_is_the_unfiltered_law_bit_for_bit():
+    params = PIParameters(Kp=0.4, Ki=80.0)
+    assert params.filter_cutoff == 0.0
+    plant, controller = Plant(PlantParameters()), PIForceController(params)
+    integral = 0.0
+    for k in range(2000):
+        force, reference = plant.outputs()["F"], sine_reference(k * 1e-4, 1200.0, 200.0, 2.0)
+        error = reference[0] - force
+        expected = min(max(params.Kp * error + integral, -params.Vmax), params.Vmax)
+        v_in = controller.sample(force, reference)
+        assert v_in == expected and controller.error == error  # the law of the docstring, no rounding apart
+        if not ((v_in == params.Vmax and error > 0.0) or (v_in == -params.Vmax and error < 0.0)):
+            integral += params.Ki * error * 1e-4
+        plant.advance(1e-4, v_in)
+        controller.advance(1e-4)
+        assert controller.integral == integral
+
+
+def test_pi_filter_follows_a_step_of_the_reading_as_the_continuous_low_pass_at_the_samples():
+    cutoff, step = 20.0, 1e-3
+    controller = PIForceController(PIParameters(Kp=1.0, Ki=0.0, saturate_output=False, filter_cutoff=cutoff))
+    assert controller.sample(0.0, (0.0, 0, 0, 0)) == 0.0  # starts at the first reading
+    controller.advance(step)
+    for k in range(1, 200):
+        filtered = -controller.sample(100.0, (0.0, 0, 0, 0))
+        assert filtered == pytest.approx(100.0 * (1.0 - math.exp(-2.0 * math.pi * cutoff * k * step)), rel=1e-12)
+        controller.advance(step)
+    assert filtered == pytest.approx(100.0, rel=1e-9)  # unit gain at rest
+
+
+def test_pi_filter_starts_at_the_first_reading_and_a_repeated_sample_changes_nothing():
+    controller = PIForceController(PIParameters(Kp=1.0, Ki=10.0, filter_cutoff=5.0))
+    assert controller.sample(1150.0, (1200.0, 0, 0, 0)) == 10.0  # the reading itself: 50 N, limited
+    controller.advance(1e-3)
+    first = controller.sample(1210.0, (1200.0, 0, 0, 0))
+    assert controller.sample(1210.0, (1200.0, 0, 0, 0)) == first and controller.filtered_before == 1150.0
+    assert 1150.0 < controller.filtered < 1210.0
+
+
+def test_pi_filter_lowers_the_noise_reaching_the_valve_and_lags_the_reference():
+    rng = np.random.default_rng(0)
+    noise = rng.normal(0.0, 1.0, 2000)
+
+    def valve_noise(cutoff):
+        controller = PIForceController(PIParameters(Kp=0.4, Ki=0.0, saturate_output=False, filter_cutoff=cutoff))
+        out = []
+        for value in noise:
+            out.append(controller.sample(value, (0.0, 0, 0, 0)))
+            controller.advance(1e-3)
+        return float(np.std(out[100:]))
+
+    assert valve_noise(0.0) == pytest.approx(0.4, rel=0.05)
+    assert valve_noise(20.0) < 0.4 * valve_noise(0.0)  # 20 Hz of a 500 Hz band: about sqrt(2 pi 20 h / 2)
+    assert valve_noise(1e5) == pytest.approx(valve_noise(0.0), rel=1e-9)  # a cutoff far above Nyquist passes
+
+
+def test_pi_filter_on_the_plant_runs_finite_and_differs_from_the_unfiltered_pi():
+    unfiltered, filtered = (_pi_run(PIParameters(Kp=0.4, Ki=80.0, filter_cutoff=fc), steps=1500, step=1e-3)
+                            for fc in (0.0, 200.0))
+    assert all(math.isfinite(v) for v in filtered) and filtered[0] == unfiltered[0]  # the reading itself first
+    late = slice(1000, None)  # past the start's saturation: the filter's lag shows in the voltage
+    assert max(abs(a - b) for a, b in zip(filtered[late], unfiltered[late])) > 1e-4
+
+
+def test_the_continuous_pi_refuses_a_filter_it_does_not_have():
+    with pytest.raises(ValueError, match="filter_cutoff = 5.0 Hz: the continuous-time PI has no low-pass"):
+        PIForceController(PIParameters(filter_cutoff=5.0)).continuous_state()
+
+
 def test_registry_maps_fmus_and_parameters_to_kinds():
     assert controller_kind("resources/PIOBCController.fmu").name == "PIOBC"
     assert kind_of_parameters(PIParameters()).model is PIForceController

@@ -70,7 +70,8 @@ class PIOBCState(ctypes.Structure):
 
 class PIState(ctypes.Structure):
     """The C struct PIForceController of pi_control.h."""
-    _fields_ = [("integral", D), ("error", D), ("v_in", D), ("limited", ctypes.c_int)]
+    _fields_ = [("integral", D), ("error", D), ("v_in", D), ("limited", ctypes.c_int), ("filtered", D),
+                ("filtered_before", D), ("filter_coefficient", D), ("started", ctypes.c_int)]
 
 
 class PIOBCControllerInstance(ctypes.Structure):
@@ -109,6 +110,7 @@ def c(native_models):
         "piobc_advance": (status, [P_SB, P_B, D, text, SIZE]),
         "pi_controller_reset": (None, [P_SPI]),
         "pi_controller_voltage": (ctypes.c_int, [P_PI, D, D, P_D]),
+        "pi_controller_filtered": (D, [P_SPI, P_PI, D]),
         "pi_controller_sample": (D, [P_SPI, P_PI, D, P_D]),
         "pi_controller_advance": (None, [P_SPI, P_PI, D]),
     }
@@ -175,7 +177,8 @@ def piobc_parameters(draw, spread=2.0):
 
 
 pi_parameters = st.builds(PIParameters, Kp=st.floats(0.0, 1.0), Ki=st.floats(0.0, 10.0),
-                          saturate_output=st.booleans(), Vmax=st.floats(0.1, 30.0))
+                          saturate_output=st.booleans(), Vmax=st.floats(0.1, 30.0),
+                          filter_cutoff=st.one_of(st.just(0.0), st.floats(1e-3, 1e5)))
 
 reference_parameters = st.builds(
     ReferenceParameters, mode=st.sampled_from([0, 1]), offset=st.floats(-5000.0, 5000.0),
@@ -367,12 +370,15 @@ def test_piobc_advance_refuses_more_than_the_bounded_sub_steps_like_python(c, ma
 
 # --- pi_control.c -----------------------------------------------------------------------------
 
+PI_STATE = ("integral", "error", "v_in", "limited", "filtered", "filtered_before", "filter_coefficient", "started")
+
+
 def _python_pi_state(model: PIForceController):
-    return [model.integral, model.error, model.v_in, model.limited]
+    return [getattr(model, name) for name in PI_STATE]
 
 
 def _c_pi_state(state: PIState):
-    return [state.integral, state.error, state.v_in, state.limited]
+    return [getattr(state, name) for name in PI_STATE]
 
 
 @settings(max_examples=examples(500), deadline=None)
@@ -398,6 +404,40 @@ def test_pi_sample_and_advance_are_bit_identical_with_saturation_and_anti_windup
         c.pi_controller_advance(ctypes.byref(state), ctypes.byref(params), step)
         model.advance(step)
         assert_same(_c_pi_state(state), _python_pi_state(model))
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(cutoff=st.floats(1e-3, 1e5), cycles=st.lists(st.tuples(forces, st.floats(1e-6, 1e-1)), min_size=1,
+                                                    max_size=30))
+def test_pi_filter_of_the_reading_is_bit_identical(c, cutoff, cycles):
+    p = PIParameters(filter_cutoff=cutoff)
+    model, params, state = PIForceController(p), to_ctypes(p), PIState()
+    c.pi_controller_reset(ctypes.byref(state))
+    for measured, step in cycles:
+        assert same(c.pi_controller_filtered(ctypes.byref(state), ctypes.byref(params), measured),
+                    model._filtered(measured))
+        c.pi_controller_sample(ctypes.byref(state), ctypes.byref(params), measured, D4(1200.0, 0.0, 0.0, 0.0))
+        model.sample(measured, (1200.0, 0.0, 0.0, 0.0))
+        c.pi_controller_advance(ctypes.byref(state), ctypes.byref(params), step)
+        model.advance(step)
+        assert_same(_c_pi_state(state), _python_pi_state(model))
+
+
+def test_pi_filter_starts_at_the_first_reading_and_follows_at_the_step_s_coefficient(c):
+    cutoff, step = 50.0, 1e-3
+    p = PIParameters(Kp=1.0, Ki=0.0, saturate_output=False, filter_cutoff=cutoff)
+    params, state = to_ctypes(p), PIState()
+    c.pi_controller_reset(ctypes.byref(state))
+    reference = D4(0.0, 0.0, 0.0, 0.0)
+    assert c.pi_controller_sample(ctypes.byref(state), ctypes.byref(params), 100.0, reference) == -100.0
+    c.pi_controller_advance(ctypes.byref(state), ctypes.byref(params), step)
+    a = math.exp(-2.0 * math.pi * cutoff * step)
+    assert state.filter_coefficient == a and 0.0 < a < 1.0
+    first = c.pi_controller_sample(ctypes.byref(state), ctypes.byref(params), 0.0, reference)
+    assert first == -(a * 100.0) and c.pi_controller_sample(ctypes.byref(state), ctypes.byref(params), 0.0,
+                                                            reference) == first  # sampled twice: the same
+    c.pi_controller_advance(ctypes.byref(state), ctypes.byref(params), step)
+    assert c.pi_controller_sample(ctypes.byref(state), ctypes.byref(params), 0.0, reference) == -(a * (a * 100.0))
 
 
 def test_pi_integrator_freezes_only_while_the_error_pushes_into_the_limit(c):

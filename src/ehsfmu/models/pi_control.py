@@ -1,6 +1,6 @@
-r"""Industrial PI force loop on the measured force, with output limit and anti-windup.
+r"""Industrial PI force loop on the measured force, with output limit, anti-windup and an optional low-pass.
 
-With the force error :math:`e = y_d - y` sampled at :math:`t_k` and held over the step h:
+With the force error :math:`e = y_d - y_f` sampled at :math:`t_k` and held over the step h:
 
 .. math::
 
@@ -9,6 +9,20 @@ With the force error :math:`e = y_d - y` sampled at :math:`t_k` and held over th
     \text{ pushes further into the limit}
 
 (conditional integration: the integrator freezes while it would wind up).
+
+**Low-pass on the measured force** (``filter_cutoff`` :math:`f_c` [Hz]; 0: none, :math:`y_f = y`).
+The first-order filter :math:`\dot y_f = 2\pi f_c\,(y - y_f)`, discretised exactly over the step
+:math:`h_k` that precedes the sample :math:`y_k`, with the reading over that step taken as the new
+sample (so that :math:`y_k` acts at :math:`t_k`, with no extra step of delay):
+
+.. math::
+
+    y_{f,0} = y_0,\qquad y_{f,k} = a_k\,y_{f,k-1} + (1 - a_k)\,y_k,\qquad a_k = e^{-2\pi f_c h_k}.
+
+It starts at the first reading (no transient from zero), has unit gain at rest, and its phase lag
+at the frequency :math:`\omega` is :math:`\arctan(\omega/(2\pi f_c))` to first order in h. A sample
+may be taken again before the next step (an importer setting the inputs twice): the filter's state
+:math:`y_{f,k-1}` advances only with the step (:meth:`PIForceController.advance`).
 
 **Tuning rule** (:func:`pi_tuning`). From eq. (11), the valve voltage drives the force through
 
@@ -28,6 +42,8 @@ For the paper's actuator at 1200 N: :math:`K_p = 0.136` V/N, :math:`\omega_c = 2
 :math:`K_i = 0.671` V/(N·s) (the defaults of :class:`ehsfmu.models.parameters.PIParameters`).
 """
 from __future__ import annotations
+
+import math
 
 from .parameters import ActuatorParameters, PIParameters
 from .plant import coupling_gains
@@ -59,6 +75,17 @@ class PIForceController:
         self.error = 0.0
         self.v_in = 0.0
         self.limited = 0
+        self.filtered = 0.0           # y_f,k: the filtered reading of the last sample [N]
+        self.filtered_before = 0.0    # y_f,k-1: the filtered reading the next sample starts from [N]
+        self.filter_coefficient = 0.0  # a_k of the step before the next sample
+        self.started = 0              # 1 once a step has passed: the next sample filters
+
+    def _filtered(self, measured_force: float) -> float:
+        """:math:`y_{f,k}` of the module docstring; the reading itself without a filter or before the first step."""
+        if self.params.filter_cutoff == 0.0 or not self.started:
+            return measured_force
+        a = self.filter_coefficient
+        return a * self.filtered_before + (1.0 - a) * measured_force
 
     def _voltage(self, integral: float, error: float) -> tuple[float, int]:
         p = self.params
@@ -71,16 +98,24 @@ class PIForceController:
         return v_in, 0
 
     def sample(self, measured_force: float, reference) -> float:
-        self.error = reference[0] - measured_force
+        self.filtered = self._filtered(measured_force)
+        self.error = reference[0] - self.filtered
         self.v_in, self.limited = self._voltage(self.integral, self.error)
         return self.v_in
 
     def advance(self, step: float) -> None:
         if self.limited * self.error <= 0.0:
             self.integral += self.params.Ki * self.error * step
+        if self.params.filter_cutoff != 0.0:
+            self.filtered_before = self.filtered
+            self.filter_coefficient = math.exp(-2.0 * math.pi * self.params.filter_cutoff * step)
+            self.started = 1
 
     # Continuous-time form (ehsfmu.studies.continuous): the state is the integrator alone.
     def continuous_state(self):
+        if self.params.filter_cutoff != 0.0:
+            raise ValueError(f"filter_cutoff = {self.params.filter_cutoff!r} Hz: the continuous-time PI has no "
+                             "low-pass on F_meas; allowed value 0 there")
         return (self.integral,)
 
     def continuous_output(self, state, y: float, reference):
