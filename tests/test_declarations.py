@@ -35,7 +35,7 @@ EDITIONS = {"pythonfmu": "", "native": "native", "fmi3": "fmi3"}
 #: Inputs in initialization mode where no law saturates (the PI's error is 1 N), so that a
 #: dependency shows in the outputs.
 BASE = {"F_meas": 1199.0, "F_ref": 1200.0, "dF_ref": 400.0, "d2F_ref": -800.0, "d3F_ref": -1600.0,
-        "Vin": 1.0, "d1": 10.0, "d2": 20.0}
+        "Vin": 1.0, "d1": 10.0, "d2": 20.0, "F": 1201.0}
 
 
 def _fmu(built, edition: str, name: str) -> Path:

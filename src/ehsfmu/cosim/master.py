@@ -21,14 +21,27 @@ Algorithms (per communication step :math:`t_k \to t_{k+1}`):
     Components step one after the other; just before a component steps, its inputs
     are set from the newest outputs of their sources (those that already stepped give
     values at :math:`t_{k+1}`, the others at :math:`t_k`). The order is a topological
-    order of the connections; where connections form a loop, the component with the
-    fewest connected inputs steps first (a plant before the controller that consumes
-    its outputs), ties broken by SSD order. With the project's system this is
-    reference, plant, controller: the plant integrates over the step with the
-    voltage held from :math:`t_k`, then the controller sees force and reference at
-    :math:`t_{k+1}`.
+    order of the connections. Where connections form a loop, the loop is broken at a
+    component whose outputs depend on none of its inputs: one none of whose outputs
+    lists an input among its dependencies in the model description's
+    ``InitialUnknowns`` (an output not listed there has ``initial="exact"`` and depends
+    on nothing; a listed one without a ``dependencies`` attribute depends on every
+    input). Such a component computes its outputs from its own state, so stepping it
+    first loses nothing, while a component that samples its inputs (a sensor, a
+    controller) wants them fresh. Among those, and if there is none among all
+    components of the loop, the one with the fewest connected inputs steps first, ties
+    broken by SSD order. With the project's systems this is reference, disturbance,
+    plant, sensor, controller: the plant integrates over the step with the voltage held
+    from :math:`t_k`, the sensor samples the force at :math:`t_{k+1}`, then the
+    controller sees the reading and the reference at :math:`t_{k+1}`. (The rule of
+    fewest connected inputs alone would step the sensor, with one input, first: a step
+    of delay.)
 ``jacobi``
     All inputs are set from the outputs at :math:`t_k`, then all components step.
+    Every connection then carries the value of the step before: the controller's
+    reading at :math:`t_{k+1}` is the sensor's at :math:`t_k`, which sampled the plant's
+    force of :math:`t_{k-1}`, so a sensor between plant and controller adds one step of
+    delay to the loop.
 
 Initialization is FMI's ordinary sequence: every component enters initialization mode
 and gets its parameters, inputs are set from the outputs read in initialization mode in
@@ -52,7 +65,8 @@ from .results import ArraySink, Decimated, file_sink, write_csv
 from .ssp import SspError, SystemDescription, read_ssp
 
 __all__ = ["CoSimulationError", "ParameterError", "FmuWarning", "CoSimulation", "TimeGrid", "simulate_ssp", "write_csv",
-           "gauss_seidel_order", "exit_process", "fmus_loaded", "MAX_STEPS", "MAX_ARRAY_BYTES"]
+           "gauss_seidel_order", "outputs_independent_of_inputs",
+           "package_model_descriptions", "exit_process", "fmus_loaded", "MAX_STEPS", "MAX_ARRAY_BYTES"]
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 #: Rows handed to the sinks at a time: the master's memory for results, whatever the run's length.
@@ -87,9 +101,16 @@ class ParameterError(ValueError):
     """A parameter assignment names an unknown variable or has a value of the wrong type."""
 
 
-def gauss_seidel_order(system: SystemDescription) -> list[str]:
-    """Stepping order of the components for Gauss-Seidel (see module docstring)."""
+def gauss_seidel_order(system: SystemDescription, descriptions: dict | None = None) -> list[str]:
+    """Stepping order of the components for Gauss-Seidel (see module docstring).
+
+    ``descriptions`` maps component names to their fmpy model descriptions; by default they
+    are read from the package (``system.path``).
+    """
     names = [c.name for c in system.components]
+    if descriptions is None:
+        descriptions = package_model_descriptions(system)
+    state_driven = {n for n in names if outputs_independent_of_inputs(descriptions[n])}
     feeders = {n: set() for n in names}
     connected_inputs = {n: 0 for n in names}
     for c in system.connections:
@@ -100,11 +121,41 @@ def gauss_seidel_order(system: SystemDescription) -> list[str]:
     remaining = list(names)
     while remaining:
         ready = [n for n in remaining if feeders[n] <= set(order)]
-        if not ready:
-            ready = [min(remaining, key=lambda n: (connected_inputs[n], names.index(n)))]
+        if not ready:  # a loop: break it at a component driven by its state, else by the fewest inputs
+            candidates = [n for n in remaining if n in state_driven] or remaining
+            ready = [min(candidates, key=lambda n: (connected_inputs[n], names.index(n)))]
         order.append(ready[0])
         remaining.remove(ready[0])
     return order
+
+
+def outputs_independent_of_inputs(description) -> bool:
+    """Whether no output of an FMU depends on an input in its model description's ``InitialUnknowns``.
+
+    An output not listed there is ``initial="exact"`` (it depends on nothing); a listed one
+    without ``dependencies`` depends on every known, inputs included (FMI 2.0 section 2.2.8,
+    FMI 3.0 section 2.4.8).
+    """
+    inputs = {v.name for v in description.modelVariables if v.causality == "input"}
+    for unknown in description.initialUnknowns:
+        if unknown.variable.causality != "output":
+            continue
+        if unknown.dependencies is None:
+            if inputs:
+                return False
+        elif any(v.name in inputs for v in unknown.dependencies):
+            return False
+    return True
+
+
+def package_model_descriptions(system: SystemDescription) -> dict:
+    """The fmpy model description of every component's FMU, read from the package ``system.path``."""
+    import io
+
+    from fmpy import read_model_description
+
+    with zipfile.ZipFile(system.path) as archive:
+        return {c.name: read_model_description(io.BytesIO(archive.read(c.source))) for c in system.components}
 
 
 def _ssp_type(variable) -> str:
@@ -445,7 +496,8 @@ class CoSimulation:
         return np.zeros(width), np.empty((min(BLOCK_ROWS, grid.n + 1), width))
 
     def _order(self, algorithm: str) -> list[str]:
-        return (gauss_seidel_order(self.system) if algorithm == "gauss-seidel"
+        return (gauss_seidel_order(self.system, {n: d for n, (d, _, _) in self._model_descriptions.items()})
+                if algorithm == "gauss-seidel"
                 else [c.name for c in self.system.components])
 
     def _instantiate(self, row: np.ndarray, grid: TimeGrid, instances: dict | None = None) -> dict:
