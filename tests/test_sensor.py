@@ -11,7 +11,10 @@ from __future__ import annotations
 import ctypes
 import math
 import random
+import re
 import struct
+import zipfile
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -247,3 +250,229 @@ def test_c_quantizing_an_infinite_reading_fails_as_python_does(c):
     message = ctypes.create_string_buffer(256)
     assert c.LoadCell_initialize(ctypes.byref(m), 0.0, message, 256) == 2  # MODEL_ERROR
     assert message.value == b"math domain error"
+
+
+# ---- the FMUs: the same numbers in every edition -------------------------------------------------
+
+EDITION_FOLDERS = {"pythonfmu": "", "native": "native", "fmi3": "fmi3"}
+
+
+class SensorFmu:
+    """The built LoadCell FMU of one edition, driven call by call through fmpy on the grid t_k = k h."""
+
+    count = 0
+
+    def __init__(self, built, edition: str, parameters: dict):
+        from fmpy import extract, read_model_description
+
+        from ehsfmu.fmi.native_edition import find_compiler
+
+        path = built / "fmus" / EDITION_FOLDERS[edition] / "LoadCell.fmu"
+        if not path.is_file():
+            if find_compiler() is not None:
+                pytest.fail(f"{path} is missing though a C compiler exists")
+            pytest.skip(f"{edition} was not built (no C compiler)")
+        description = read_model_description(str(path))
+        self.refs = {v.name: v.valueReference for v in description.modelVariables}
+        self.types = {v.name: v.type for v in description.modelVariables}
+        self.version = 3 if edition == "fmi3" else 2
+        self.messages: list[tuple[int, str]] = []
+        SensorFmu.count += 1
+        name = f"sensor{SensorFmu.count}"
+        if self.version == 2:
+            from fmpy.fmi2 import FMU2Slave
+
+            from ehsfmu.cosim.instances import log_for, shared_callbacks
+
+            self.log = log_for(name)
+            self.fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(path)), modelIdentifier="LoadCell",
+                                 instanceName=name)
+            self.fmu.instantiate(loggingOn=True, callbacks=shared_callbacks())
+            self.fmu.setupExperiment(startTime=0.0)
+            self.fmu.enterInitializationMode()
+        else:
+            from fmpy.fmi3 import FMU3Slave
+
+            self.log = []
+            self.fmu = FMU3Slave(guid=description.guid, unzipDirectory=extract(str(path)), modelIdentifier="LoadCell",
+                                 instanceName=name)
+            self.fmu.instantiate(logMessage=lambda env, status, category, message:
+                                 self.log.append((status, category, message.decode())))
+            self.fmu.enterInitializationMode(startTime=0.0)
+        for key, value in parameters.items():
+            setter = {"Real": "setReal", "Float64": "setFloat64", "Integer": "setInteger", "Int32": "setInt32"}
+            getattr(self.fmu, setter[self.types[key]])([self.refs[key]], [value])
+        self.k = 0
+
+    def _set(self, name, value):
+        (self.fmu.setReal if self.version == 2 else self.fmu.setFloat64)([self.refs[name]], [value])
+
+    def _get(self, *names):
+        return (self.fmu.getReal if self.version == 2 else self.fmu.getFloat64)([self.refs[n] for n in names])
+
+    def initialize(self, force: float) -> tuple[float, float]:
+        self._set("F", force)
+        self.fmu.exitInitializationMode()
+        return tuple(self._get("F_meas", "noise"))
+
+    def step(self, force: float, h: float) -> tuple[float, float]:
+        self._set("F", force)
+        self.fmu.doStep(self.k * h, h)  # pythonfmu's own time is checked against t_k = k h
+        self.k += 1
+        return tuple(self._get("F_meas", "noise"))
+
+    def save(self):
+        return self.fmu.getFMUstate() if self.version == 2 else self.fmu.getFMUState()
+
+    def restore(self, state, k: int):
+        (self.fmu.setFMUstate if self.version == 2 else self.fmu.setFMUState)(state)
+        self.k = k
+
+    def errors(self) -> list[str]:
+        return [entry[-1] for entry in self.log if entry[0] >= 3]
+
+    def close(self):
+        if self.version == 2:
+            self.fmu.fmi2FreeInstance(self.fmu.component)  # the library stays loaded (pythonfmu)
+        else:
+            self.fmu.freeInstance()
+
+
+RIG = {"noise_std": 0.5, "seed": 42, "resolution": 40000.0 / 2 ** 16, "full_scale": 2e4, "delay_samples": 2,
+       "bias": 0.25, "filter_cutoff": 300.0}
+
+
+def forces_of(n: int) -> list[float]:
+    return [1200.0 + 200.0 * math.sin(2.0 * k * 1e-3) for k in range(n)]
+
+
+def python_readings(parameters: dict, forces, h: float) -> list[tuple[float, float]]:
+    cell = LoadCell(LoadCellParameters(**parameters))
+    out = []
+    for k, force in enumerate(forces):
+        if k:
+            cell.advance(h)
+        out.append((cell.sample(force), cell.noise))
+    return out
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("edition", EDITION_FOLDERS)
+@pytest.mark.parametrize("parameters", [{}, {"noise_std": 0.5, "seed": 7}, RIG], ids=["ideal", "noisy", "rig"])
+def test_every_edition_gives_the_python_model_s_readings_bit_for_bit(built, edition, parameters):
+    h, forces = 1e-3, forces_of(400)
+    fmu = SensorFmu(built, edition, parameters)
+    try:
+        readings = [fmu.initialize(forces[0])] + [fmu.step(f, h) for f in forces[1:]]
+    finally:
+        fmu.close()
+    assert [tuple(map(bits, r)) for r in readings] == [tuple(map(bits, r)) for r in python_readings(parameters,
+                                                                                                  forces, h)]
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("edition", EDITION_FOLDERS)
+def test_a_state_restored_mid_run_gives_the_same_readings_again(built, edition):
+    h, forces = 1e-3, forces_of(200)
+    fmu = SensorFmu(built, edition, RIG)
+    try:
+        fmu.initialize(forces[0])
+        first = [fmu.step(f, h) for f in forces[1:100]]
+        state = fmu.save()
+        rest = [fmu.step(f, h) for f in forces[100:]]
+        fmu.restore(state, 99)
+        again = [fmu.step(f, h) for f in forces[100:]]
+    finally:
+        fmu.close()
+    assert again == rest
+    assert first + rest == python_readings(RIG, forces, h)[1:]
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("edition", EDITION_FOLDERS)
+@pytest.mark.parametrize("name, value, allowed", [("seed", -1, ">= 0 and <= 2.14748e+09, finite"),
+                                                  ("delay_samples", 17, ">= 0 and <= 16, finite"),
+                                                  ("noise_std", -0.5, ">= 0 and <= 1e+06, finite")])
+def test_bad_parameter_values_are_an_error_naming_the_variable_and_its_range(built, edition, name, value, allowed):
+    from fmpy.fmi1 import FMICallException
+
+    fmu = SensorFmu(built, edition, {name: value})
+    try:
+        with pytest.raises(FMICallException) as failure:
+            fmu.initialize(1200.0)
+        assert failure.value.status == 3  # fmi2Error / fmi3Error
+        assert f"{name} = {value!r} is invalid: allowed range {allowed}" in fmu.errors()
+    finally:
+        fmu.close()
+
+
+# ---- the packages: a perfect sensor changes nothing ----------------------------------------------
+
+def without_sensor(ssp: Path, target: Path) -> Path:
+    """A copy of the package ``ssp`` without its sensor, ``plant.F`` wired to ``controller.F_meas``."""
+    with zipfile.ZipFile(ssp) as source, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as out:
+        for item in source.infolist():
+            data = source.read(item.filename)
+            if item.filename == "SystemStructure.ssd":
+                text = data.decode()
+                text, removed = re.subn(r'\s*<ssd:Component name="sensor".*?</ssd:Component>', "", text, flags=re.S)
+                text, unwired = re.subn(r'\s*<ssd:Connection startElement="sensor"[^>]*/>', "", text)
+                text = text.replace('endElement="sensor" endConnector="F"',
+                                    'endElement="controller" endConnector="F_meas"')
+                assert removed == unwired == 1
+                data = text.encode()
+            out.writestr(item, data)
+    return target
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("edition, stop", [("pythonfmu", 0.5), ("native", 10.0), ("fmi3", 10.0)])
+def test_fig3_with_a_perfect_sensor_equals_fig3_without_it_bit_for_bit(built, tmp_path, edition, stop):
+    from ehsfmu.cosim.master import gauss_seidel_order, simulate_ssp
+    from ehsfmu.cosim.ssp import read_ssp
+
+    package = built / "ssp" / EDITION_FOLDERS[edition] / "EHSForceControl.ssp"
+    if not package.is_file():
+        SensorFmu(built, edition, {})  # fails with a compiler, skips without
+    before = without_sensor(package, tmp_path / "before.ssp")
+    assert gauss_seidel_order(read_ssp(before)) == ["reference", "disturbance", "plant", "controller"]
+    with_sensor = simulate_ssp(package, "fig3", stop=stop)
+    without = simulate_ssp(before, "fig3", stop=stop)
+    for column in without.dtype.names:
+        assert bits_of(with_sensor[column]) == bits_of(without[column]), column
+    assert bits_of(with_sensor["sensor.F_meas"]) == bits_of(with_sensor["plant.F"])
+    assert not with_sensor["sensor.noise"].any()
+
+
+def bits_of(column) -> bytes:
+    import numpy as np
+
+    return np.ascontiguousarray(column, dtype=np.float64).tobytes()
+
+
+@pytest.mark.fmu
+def test_every_package_steps_the_sensor_between_plant_and_controller(root, built):
+    from ehsfmu.cosim.master import gauss_seidel_order
+    from ehsfmu.cosim.ssp import read_ssp
+
+    packages = sorted((built / "ssp").glob("**/*.ssp"))
+    assert len(packages) == 4 * len(list((root / "ssp").glob("*.ssd")))  # pythonfmu, native, fmi3 and its copies
+    for package in packages:
+        system = read_ssp(package)
+        assert gauss_seidel_order(system) == ["reference", "disturbance", "plant", "sensor", "controller"], package
+        wires = {(c.start_element, c.start_connector, c.end_element, c.end_connector) for c in system.connections}
+        assert {("plant", "F", "sensor", "F"), ("sensor", "F_meas", "controller", "F_meas")} <= wires
+        assert not any(c.start_element == "plant" and c.end_element == "controller" for c in system.connections)
+
+
+@pytest.mark.fmu
+def test_a_noisy_sensor_in_the_loop_feeds_the_controller_its_reading(native_ssp):
+    """The controller gets the reading, the metrics' column plant.F stays the true force."""
+    from ehsfmu.cosim.master import simulate_ssp
+
+    result = simulate_ssp(native_ssp, "fig3", stop=0.2, parameters={"sensor.noise_std": 0.5, "sensor.seed": 3,
+                                                                     "sensor.delay_samples": 1})
+    assert bits_of(result["controller.F_meas"]) == bits_of(result["sensor.F_meas"])
+    expected = python_readings({"noise_std": 0.5, "seed": 3, "delay_samples": 1}, list(result["plant.F"]), 1e-4)
+    assert [bits(r) for r, _ in expected] == [bits(r) for r in result["sensor.F_meas"]]
+    assert not (result["sensor.F_meas"] == result["plant.F"]).all()
