@@ -347,10 +347,10 @@ def test_the_tuned_pi_holds_the_gains_the_tuning_page_measured():
     """TUNED_PI is the table docs/tuning.md prints for ``ehsfmu tune`` with its default 32 draws, digit for digit."""
     from ehsfmu.studies.baselines import TUNED_PI
 
-    rows = _tuning_page_rows()
-    assert sorted(rows) == sorted(TUNED_PI)
+    rows, ideal = _tuning_page_rows(), TUNED_PI["ideal"]
+    assert sorted(rows) == sorted(ideal)
     for step, (kp, ki, worst) in rows.items():
-        assert (TUNED_PI[step]["controller.Kp"], TUNED_PI[step]["controller.Ki"], TUNED_PI[step]["worst"]) == \
+        assert (ideal[step]["controller.Kp"], ideal[step]["controller.Ki"], ideal[step]["worst"]) == \
             (float(kp), float(ki), float(worst)), step
 
 
@@ -359,7 +359,8 @@ def test_every_tuned_pi_the_docs_quote_is_the_one_of_the_studies():
     ``Kp ..., Ki ...``) is the tuned PI of some step: a page left with other gains compares another baseline."""
     from ehsfmu.studies.baselines import TUNED_PI
 
-    tuned = {(values["controller.Kp"], values["controller.Ki"]) for values in TUNED_PI.values()}
+    tuned = {(values["controller.Kp"], values["controller.Ki"]) for table in TUNED_PI.values()
+             for values in table.values()}
     pattern = re.compile(r"Kp[= ](0\.\d{5,})(?: V/N)?(?:,| --set) ?(?:controller\.)?Ki[= ]([\d.]+)")
     quoted = {}
     for page in [*DOCS.glob("*.md"), DOCS.parent / "README.md"]:

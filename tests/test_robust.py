@@ -462,7 +462,7 @@ def test_the_baselines_are_the_pi_tuned_at_the_step_and_the_classical_rule_pi():
     from ehsfmu.studies.baselines import TUNED_PI, TUNED_PIOBC, tuned_pi, tuned_piobc
     from ehsfmu.studies.robustness import contenders, summary
 
-    for step in TUNED_PI:
+    for step in TUNED_PI["ideal"]:
         by = {c.name: c for c in contenders(step=step)}
         assert (by["PI tuned"].kind, by["PI tuned"].overrides) == ("PI", tuned_pi(step))
         assert (by["PI (classical rule)"].kind, by["PI (classical rule)"].overrides) == ("PI", {})

@@ -12,8 +12,10 @@ from pathlib import Path
 import pytest
 
 from ehsfmu.cli import main
-from ehsfmu.studies.tuning import (CHATTER_FACTOR, INFEASIBLE, Bound, Case, TuningError, _population, chatter_limit,
-                                   converged, default_cases, draw_cases, evaluate, parse_bound, reference_need, tune)
+from ehsfmu.studies.metrics import MetricsSink, chatters, tracking_metrics
+from ehsfmu.studies.tuning import (DEFAULT_DRAWS, INFEASIBLE, Bound, Case, TuningError, _population, converged,
+                                   default_cases, draw_cases, evaluate, holdout_cases, noise_seed, parse_bound,
+                                   reference_need, tune, with_sensor)
 
 pytestmark = pytest.mark.fmu
 
@@ -53,6 +55,44 @@ def test_a_bad_range_is_refused(text):
         parse_bound(text)
 
 
+def test_chatter_is_a_sample_at_the_valve_s_limit_after_the_window_whatever_the_travel():
+    import numpy as np
+
+    time = np.arange(0.0, 4.0, 1e-3)
+    reference = np.full_like(time, 1200.0)
+    rng = np.random.default_rng(0)
+    noisy = 2.0 + 3.0 * rng.standard_normal(time.size).clip(-2.5, 2.5)  # 9.5 V at most: travel, no limit
+    clipped_start = np.where(time < 1.0, 10.0, noisy)                    # at the limit in the start only
+    touching = noisy.copy()
+    touching[-1] = -10.0                                                 # one sample at -Vmax after 2 s
+    quiet = tracking_metrics(time, reference, reference, noisy, limit=10.0)
+    assert quiet.total_variation_vin > 5e3 and quiet.saturated_share == 0.0 and not chatters(quiet)
+    assert not chatters(tracking_metrics(time, reference, reference, clipped_start, limit=10.0))
+    touched = tracking_metrics(time, reference, reference, touching, limit=10.0)
+    assert chatters(touched) and touched.saturated_share == 1.0 / np.count_nonzero(time >= 2.0 - 1e-12)
+    assert touched.steady_peak_vin == 10.0 and touched.limit == 10.0
+    with pytest.raises(ValueError, match="chatter needs the valve's limit"):
+        chatters(tracking_metrics(time, reference, reference, touching))
+
+
+def test_the_streamed_valve_metrics_are_the_array_form_s():
+    import numpy as np
+
+    time = np.arange(0.0, 4.0, 1e-3)
+    rng = np.random.default_rng(1)
+    reference, force = 1200.0 + 0.0 * time, 1200.0 + rng.standard_normal(time.size)
+    v_in = np.clip(4.0 * rng.standard_normal(time.size), -10.0, 10.0)
+    sink = MetricsSink(reference="r", force="f", voltage="v", limit=10.0)
+    sink.open(["time", "r", "f", "v"])
+    rows = np.column_stack([time, reference, force, v_in])
+    for block in np.array_split(rows, 7):
+        sink.consume(None, block)
+    streamed, direct = sink.metrics, tracking_metrics(time, reference, force, v_in, limit=10.0)
+    assert streamed.saturated_share == direct.saturated_share > 0.0
+    assert streamed.steady_peak_vin == direct.steady_peak_vin == 10.0
+    assert streamed.total_variation_vin == pytest.approx(direct.total_variation_vin, rel=1e-12)
+
+
 # --- cases and their limits -----------------------------------------------------------------------
 
 def test_the_default_cases_are_the_scenarios_the_realistic_actuator_and_robustness_draws(pi, built):
@@ -76,12 +116,48 @@ def test_a_package_without_its_realistic_twin_is_refused_unless_told(pi, tmp_pat
     assert [c.ssp for c in default_cases(alone, draws=0, hf=pi)][3:] == [pi, pi]
 
 
-def test_the_chatter_limit_is_one_and_a_half_times_the_inversion_s_variation(pi):
+def test_the_reference_s_need_is_the_inversion_s_variation(pi):
     fig3 = Case("fig3", pi, "fig3")
     assert reference_need(fig3, step=1e-4) == pytest.approx(18.46, abs=0.01)  # robustness.md's 18.46 V
-    assert chatter_limit(fig3, step=1e-4) == CHATTER_FACTOR * reference_need(fig3, step=1e-4)
     (draw,) = draw_cases(pi, 1, seed=0)
     assert reference_need(draw, step=1e-4) != reference_need(fig3, step=1e-4)  # the drawn actuator's need
+
+
+def test_the_hold_out_is_the_robustness_draws_after_the_tuning_ones(pi):
+    tuning, holdout = draw_cases(pi, 3, seed=4), holdout_cases(pi, 2, seed=4, after=3)
+    assert [c.name for c in holdout] == ["hold-out 0", "hold-out 1"]
+    assert [c.overrides for c in tuning + holdout] == [c.overrides for c in draw_cases(pi, 5, seed=4)]
+    assert len(holdout_cases(pi, seed=4)) == 16 and holdout_cases(pi, 1, seed=4)[0].overrides == \
+        draw_cases(pi, DEFAULT_DRAWS + 1, seed=4)[-1].overrides
+    with pytest.raises(TuningError, match="--holdout -1: allowed range >= 0"):
+        holdout_cases(pi, -1)
+
+
+def test_a_sensor_condition_gives_every_case_its_settings_and_a_noise_seed_of_its_own(pi):
+    from ehsfmu.studies.sensors import sensor_condition
+
+    cases = default_cases(pi, draws=2, seed=3, sensor="rig")
+    holdout = holdout_cases(pi, 2, seed=3, after=2, sensor="rig")
+    expected = sensor_condition("rig").settings(tell_controller=False)
+    for case in cases + holdout:
+        assert {k: v for k, v in case.overrides.items() if k in expected} == expected
+        assert "controller.sensor_noise" not in case.overrides  # the PI is not told: it has no such parameter
+    seeds = [case.overrides["sensor.seed"] for case in cases + holdout]
+    assert len(set(seeds)) == len(seeds) and seeds[0] == noise_seed(0, 3)
+    assert [c.overrides["plant.ks"] for c in cases[5:]] == [c.overrides["plant.ks"] for c in draw_cases(pi, 2, 3)]
+    assert with_sensor(cases, None) == cases
+    with pytest.raises(TuningError, match="--sensor nope: unknown sensor condition 'nope': known are ideal, "):
+        default_cases(pi, draws=0, sensor="nope")
+
+
+def test_the_ideal_sensor_is_the_package_as_it_is_and_a_noisy_one_degrades_the_true_force(pi):
+    point = {"controller.Kp": 0.4, "controller.Ki": 80.0}
+    cases = [Case("fig3", pi, "fig3")]
+    plain, ideal, noisy = (evaluate(with_sensor(cases, sensor), point, steps=(STEP,), stop=STOP)
+                           for sensor in (None, "ideal", "noisy"))
+    assert ideal.results[0].max_error == plain.results[0].max_error  # bit for bit
+    assert noisy.worst > 3.0 * plain.worst and noisy.feasible  # the true force's error, not the reading's
+    assert noisy.results[0].total_variation_vin > 10.0 * plain.results[0].total_variation_vin  # the travel's noise
 
 
 # --- the search -----------------------------------------------------------------------------------
@@ -103,6 +179,39 @@ def test_screening_on_the_binding_cases_gives_the_search_that_runs_every_case(pi
     screened, full = (tune(cases, GAINS, steps=(STEP,), seed=2, trials=24, stop=STOP, screen=screen)
                       for screen in (True, False))
     assert screened.best == full.best and screened.evaluation.results == full.evaluation.results
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_the_early_stop_gives_the_same_search_in_fewer_runs(pi, workers):
+    cases = [Case("fig3", pi, "fig3"), Case("fig6", pi, "fig6"), *draw_cases(pi, 4, seed=0)]
+    stopped, full = (tune(cases, GAINS, steps=(STEP,), seed=2, trials=48, stop=STOP, workers=workers,
+                          early_stop=early_stop) for early_stop in (True, False))
+    assert stopped.best == full.best and stopped.evaluation.results == full.evaluation.results
+    assert stopped.trials == full.trials
+    # one worker: every run after the stop is skipped; two: only those not yet handed to a worker (of 4 per point
+    # here, with 2 running and 1 queued, none), so fewer or as many
+    assert stopped.runs < full.runs if workers == 1 else stopped.runs <= full.runs, (stopped.runs, full.runs)
+
+
+def _stiff_holdout(pi):
+    """A hold-out plant with twenty times the valve's flow gain: the gains the search favours chatter there."""
+    return [Case("hold-out K", pi, "fig3", {"plant.K": 20 * 3.7e-6})]
+
+
+def test_a_best_point_that_breaks_the_hold_out_is_not_returned(few_cases, pi):
+    plain = _small_tune(few_cases, 0, trials=20)
+    assert plain.feasible and not evaluate(_stiff_holdout(pi), plain.best, steps=(STEP,), stop=STOP).feasible
+    held = tune(few_cases, GAINS, steps=(STEP,), seed=0, trials=20, stop=STOP, holdout=_stiff_holdout(pi),
+                holdout_candidates=12)
+    assert held.feasible and held.holdout.feasible and held.evaluation.feasible and held.best != plain.best
+    assert held.evaluation.worst > plain.evaluation.worst  # the next best that holds
+    assert held.line().endswith("; hold-out: 1 cases, worst max |e| "
+                                f"{held.holdout.worst:.6g} N, every constraint met)")
+    none = tune(few_cases, GAINS, steps=(STEP,), seed=0, trials=20, stop=STOP, holdout=_stiff_holdout(pi),
+                holdout_candidates=2)
+    assert not none.feasible and none.evaluation.feasible and not none.holdout.feasible
+    assert none.infeasible_message().startswith("infeasible on the hold-out: none of the best points of 12 trials")
+    assert "hold-out K at h = 0.001 s chatters" in none.infeasible_message()
 
 
 def _without_fmu_resources(entries):

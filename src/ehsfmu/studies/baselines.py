@@ -1,8 +1,10 @@
-"""The fair baselines: the PI (and PIOBC) gains tuned by ``ehsfmu tune`` at each communication step.
+"""The fair baselines: the PI (and PIOBC) gains tuned by ``ehsfmu tune`` at each communication step and sensor.
 
 Every comparison of the project states HOSMC against the PI tuned at the same step over the same
-cases; the PI with its classical-rule gains (:func:`ehsfmu.models.pi_control.pi_tuning`, the packages'
-default, Kp 0.136 V/N, Ki 0.671 V/(N s)) stays as a labelled row. The values below are what
+cases, with the same sensor; the PI with its classical-rule gains (:func:`ehsfmu.models.pi_control.pi_tuning`,
+the packages' default, Kp 0.136 V/N, Ki 0.671 V/(N s)) stays as a labelled row.
+
+**The perfect sensor** (``TUNED_PI["ideal"]``): the values below are what
 
     ehsfmu tune ssp/native/EHSForceControl_PI.ssp --param controller.Kp=0.01:3 --param controller.Ki=1:300 \\
         --step H --draws 32 --seed 0 --workers 2
@@ -11,7 +13,19 @@ printed as its last line (``--draws 32`` is the default; the default cases: fig3
 seeded ±20 % draws on fig3, the realistic actuator on fig3 and fig6, 37 cases; 10 s runs);
 ``benchmarks/bench_tune.py`` runs it again at every step and prints the same table (docs/tuning.md).
 Tuned on 8 draws (13 cases) the gains came out more aggressive and chattered on some of 100 draws they
-were not tuned on; tuned on 32 they break no constraint on those (docs/tuning.md).
+were not tuned on; tuned on 32 they break no constraint on those (docs/tuning.md). They were tuned with the
+chatter test of that time (the valve's travel after 2 s at most 1.5 times the reference's need), stricter
+than today's (no sample at the valve's limit after 2 s): they meet both.
+
+**A named sensor** (``TUNED_PI[condition]``, :mod:`ehsfmu.studies.sensors`): the PI's three parameters,
+with its low-pass on F_meas, are what
+
+    ehsfmu tune ssp/native/EHSForceControl_PI.ssp --sensor CONDITION --param controller.Kp=0.01:3 \
+        --param controller.Ki=1:300 --param controller.filter_cutoff=0:500 --step H --seed 0 --workers 2
+
+printed (the default cases with the condition's sensor, a noise seed per case, 16 hold-out draws checked):
+:data:`TUNED_PI_SENSOR_STEPS` lists the conditions and steps tuned; the others are missing
+(:func:`tuned_pi` says so).
 
 The reconstructed PIOBC's backstepping gains and its two time units, over the 13 cases of 8 draws, are what
 
@@ -26,16 +40,23 @@ k1, k2, k3 tuned, no point was feasible at 1e-4 s (it chatters on the realistic 
 """
 from __future__ import annotations
 
-__all__ = ["TUNED_PI", "TUNED_PIOBC", "tuned_pi", "tuned_piobc"]
+__all__ = ["TUNED_PI", "TUNED_PI_SENSOR_STEPS", "TUNED_PIOBC", "tuned_pi", "tuned_piobc"]
 
-#: ``{step [s]: {"controller.Kp": V/N, "controller.Ki": V/(N s)}}``, and the worst max |e| [N] tune printed.
+#: ``{sensor condition: {step [s]: {"controller.Kp": V/N, "controller.Ki": V/(N s)[, "controller.filter_cutoff":
+#: Hz]}}}``, and the worst max |e| [N] (of the true force) tune printed.
 TUNED_PI = {
-    1e-4: {"controller.Kp": 0.153493, "controller.Ki": 47.487, "worst": 1.10877},
-    2e-4: {"controller.Kp": 0.155276, "controller.Ki": 46.4978, "worst": 1.11706},
-    5e-4: {"controller.Kp": 0.20859, "controller.Ki": 57.004, "worst": 0.916773},
-    1e-3: {"controller.Kp": 0.417626, "controller.Ki": 85.8579, "worst": 0.607065},
-    2e-3: {"controller.Kp": 0.932071, "controller.Ki": 95.0631, "worst": 0.485579},
+    "ideal": {
+        1e-4: {"controller.Kp": 0.153493, "controller.Ki": 47.487, "worst": 1.10877},
+        2e-4: {"controller.Kp": 0.155276, "controller.Ki": 46.4978, "worst": 1.11706},
+        5e-4: {"controller.Kp": 0.20859, "controller.Ki": 57.004, "worst": 0.916773},
+        1e-3: {"controller.Kp": 0.417626, "controller.Ki": 85.8579, "worst": 0.607065},
+        2e-3: {"controller.Kp": 0.932071, "controller.Ki": 95.0631, "worst": 0.485579},
+    },
 }
+
+#: The steps tuned for each sensor condition (the rest of :data:`ehsfmu.studies.sensors.SENSOR_CONDITIONS` × steps
+#: is missing).
+TUNED_PI_SENSOR_STEPS = {condition: tuple(sorted(table)) for condition, table in TUNED_PI.items()}
 
 #: The reconstructed PIOBC's backstepping gains k1, k2, k3 (scaled time) and time units [s] tuned the same way,
 #: with its output limited to ±10 V, by step, and the worst max |e| [N] tune printed.
@@ -67,9 +88,18 @@ def _at(table: dict, step: float, what: str) -> dict:
     raise ValueError(f"no {what} gains tuned at h = {step:g} s: tuned at {steps} s (run ehsfmu tune at that step)")
 
 
-def tuned_pi(step: float) -> dict:
-    """The tuned PI's ``--set`` values at ``step`` [s] (:data:`TUNED_PI`)."""
-    return _at(TUNED_PI, step, "PI")
+def tuned_pi(step: float, sensor: str = "ideal") -> dict:
+    """The PI's ``--set`` values tuned at ``step`` [s] for the named ``sensor`` condition (:data:`TUNED_PI`).
+
+    A ``ValueError`` naming what was tuned when that condition or step was not.
+    """
+    from .sensors import sensor_condition
+
+    sensor_condition(sensor)  # an unknown name: the known ones
+    if sensor not in TUNED_PI:
+        raise ValueError(f"no PI tuned for the sensor {sensor!r}: tuned for {', '.join(TUNED_PI)} (run ehsfmu tune "
+                         f"--sensor {sensor})")
+    return _at(TUNED_PI[sensor], step, "PI" if sensor == "ideal" else f"PI ({sensor} sensor)")
 
 
 def tuned_piobc(step: float) -> dict:

@@ -10,14 +10,34 @@ For a tracking error :math:`e = y_d - F` sampled at :math:`t_k`, over the window
 
 the peak voltage :math:`\max|V_{in}|` over the whole run, and the time into a
 relative band: the first :math:`t` after which :math:`|e| \le b\,|y_d|` holds to the end.
+
+**The valve** after the window: its travel :math:`\mathrm{TV}(V_{in})` (above), its peak
+:math:`\max_{t_k \ge t_w}|V_{in,k}|`, and, given the valve's input limit :math:`V_{max}`, the share
+of samples at it, :math:`\#\{k: t_k \ge t_w,\ |V_{in,k}| \ge V_{max}(1 - 10^{-12})\} / n`.
+
+**Chatter** (:func:`chatters`, the one definition the tuner, the rate study and the robustness
+study use): *some sample after the window at or beyond the valve's limit*, i.e. a saturated share
+above 0. Why this and not the valve travel against a fixed allowance: with a noisy reading every
+controller's travel grows as its noise gain times σ times the number of samples (the tuned PI at
+1 ms travels 367 V on fig3 at σ = 0.1 N, twenty times what the reference itself needs), so a
+travel test trips for every controller at any noise and ranks none. A loop that really chatters
+(a discontinuous law sampled too slowly, a loop unstable at the oil column's mode) grows until the
+valve's limit stops it, and a valve at its limit after the transient is what a rig must avoid in
+any case: there the loop is open. The travel stays a metric to compare controllers under the
+same sensor (the lower the better), not a pass/fail test.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["TrackingMetrics", "tracking_metrics", "MetricsSink", "total_variation", "time_into_band", "markdown_table"]
+__all__ = ["TrackingMetrics", "tracking_metrics", "MetricsSink", "total_variation", "time_into_band", "at_limit",
+           "chatters", "markdown_table", "LIMIT_TOLERANCE"]
+
+#: A sample within this relative distance of the valve's limit is at it (a voltage clipped to the limit is).
+LIMIT_TOLERANCE = 1e-12
 
 
 def total_variation(signal) -> float:
@@ -37,9 +57,18 @@ def time_into_band(time, error, reference, band: float = 0.01) -> float:
     return float(time[outside[-1] + 1])
 
 
+def at_limit(v_in, limit: float) -> np.ndarray:
+    """Which samples of ``v_in`` are at or beyond the valve's limit ``limit`` [V] (within :data:`LIMIT_TOLERANCE`)."""
+    return np.abs(np.asarray(v_in, dtype=float)) >= limit * (1.0 - LIMIT_TOLERANCE)
+
+
 @dataclass(frozen=True)
 class TrackingMetrics:
-    """Metrics of one run; ``window`` is the start of the steady window [s]."""
+    """Metrics of one run; ``window`` is the start of the steady window [s].
+
+    ``steady_peak_vin`` is max |Vin| after the window; ``saturated_share`` the share of the samples after
+    the window at the valve's limit (``limit``; NaN when no limit was given).
+    """
 
     max_error: float
     rms_error: float
@@ -47,13 +76,26 @@ class TrackingMetrics:
     peak_vin: float
     total_variation_vin: float
     window: float
+    steady_peak_vin: float = math.nan
+    saturated_share: float = math.nan
+    limit: float = math.nan
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
-def tracking_metrics(time, reference, force, v_in, window: float = 2.0) -> TrackingMetrics:
-    """Metrics of a run sampled at ``time`` (see module docstring)."""
+def chatters(metrics: TrackingMetrics) -> bool:
+    """Chatter as the module docstring defines it: some sample after the window at the valve's limit.
+
+    A ``ValueError`` if the metrics were taken without the limit (``limit`` of :func:`tracking_metrics`).
+    """
+    if math.isnan(metrics.saturated_share):
+        raise ValueError("chatter needs the valve's limit: take the metrics with limit=Vmax")
+    return metrics.saturated_share > 0.0
+
+
+def tracking_metrics(time, reference, force, v_in, window: float = 2.0, limit: float | None = None) -> TrackingMetrics:
+    """Metrics of a run sampled at ``time`` (see module docstring); ``limit``: the valve's input limit [V]."""
     time = np.asarray(time, dtype=float)
     error = np.asarray(reference, dtype=float) - np.asarray(force, dtype=float)
     v_in = np.asarray(v_in, dtype=float)
@@ -67,6 +109,9 @@ def tracking_metrics(time, reference, force, v_in, window: float = 2.0) -> Track
         peak_vin=float(np.abs(v_in).max()),
         total_variation_vin=total_variation(v_in[steady]),
         window=window,
+        steady_peak_vin=float(np.abs(v_in[steady]).max()),
+        saturated_share=math.nan if limit is None else float(np.mean(at_limit(v_in[steady], limit))),
+        limit=math.nan if limit is None else float(limit),
     )
 
 
@@ -80,12 +125,14 @@ class MetricsSink:
     Parameters
     ----------
     reference, force, voltage : str
-        Columns of the desired force, the measured force and the valve voltage.
+        Columns of the desired force, the plant's (true) force and the valve voltage.
+    limit : float, optional
+        The valve's input limit [V], for the share of samples at it (:func:`chatters`).
     """
 
     def __init__(self, reference="reference.F_ref", force="plant.F", voltage="controller.Vin",
-                 window: float = 2.0, band: float = 0.01):
-        self.names, self.window, self.band = (reference, force, voltage), window, band
+                 window: float = 2.0, band: float = 0.01, limit: float | None = None):
+        self.names, self.window, self.band, self.limit = (reference, force, voltage), window, band, limit
 
     def applies(self, columns) -> bool:
         """Whether a system with ``columns`` has the three signals."""
@@ -93,8 +140,8 @@ class MetricsSink:
 
     def open(self, columns) -> None:
         self._index = [list(columns).index(n) for n in ("time", *self.names)]
-        self._max = self._squares = self._peak = self._variation = 0.0
-        self._count = 0
+        self._max = self._squares = self._peak = self._variation = self._steady_peak = 0.0
+        self._count = self._saturated = 0
         self._previous = None       # last steady voltage, for the total variation across blocks
         self._first_time = None
         self._last_time = None
@@ -123,6 +170,9 @@ class MetricsSink:
             self._max = max(self._max, float(np.abs(e).max()))
             self._squares += float(np.sum(e * e))
             self._count += int(e.size)
+            self._steady_peak = max(self._steady_peak, float(np.abs(v).max()))
+            if self.limit is not None:
+                self._saturated += int(np.count_nonzero(at_limit(v, self.limit)))
             if self._previous is not None:
                 self._variation += abs(float(v[0]) - self._previous)
             self._variation += float(np.abs(np.diff(v)).sum())
@@ -143,7 +193,9 @@ class MetricsSink:
             into = self._into_band if self._into_band is not None else self._first_time
         return TrackingMetrics(max_error=self._max, rms_error=float(np.sqrt(self._squares / self._count)),
                                time_into_1pct=into, peak_vin=self._peak, total_variation_vin=self._variation,
-                               window=self.window)
+                               window=self.window, steady_peak_vin=self._steady_peak,
+                               saturated_share=math.nan if self.limit is None else self._saturated / self._count,
+                               limit=math.nan if self.limit is None else float(self.limit))
 
 
 def markdown_table(rows: dict[str, TrackingMetrics]) -> str:

@@ -6,8 +6,10 @@ uncertain, the seeded ±20 % draws of the plant on fig3, and fig3 and fig6 on th
 actuator), split into the ideal plant's cases and the realistic actuator's. A form *holds* at a step
 when it tracks (worst max :math:`|e|` at most :data:`TRACKING_LIMIT`, 10 N, under 1 % of the
 references' peaks of 1300-1400 N) and meets the constraints of the tuner on every case: no failure,
-no chatter (TV of Vin after 2 s at most 1.5 times the reference's need,
-:func:`ehsfmu.studies.tuning.chatter_limit`), nothing beyond the valve's ±10 V.
+no chatter (no sample of Vin after 2 s at the valve's limit, :func:`ehsfmu.studies.metrics.chatters`),
+nothing beyond the valve's ±10 V. Under a named sensor condition (``sensor``,
+:mod:`ehsfmu.studies.sensors`) every case gets its settings (:func:`ehsfmu.studies.tuning.with_sensor`)
+and the tuned PI is the one tuned for that condition (:func:`ehsfmu.studies.baselines.tuned_pi`).
 
 The forms: the paper's law (22) as the packages configure it, its two disturbance-rejecting variants
 with their output limited to ±10 V (:data:`ehsfmu.studies.robustness.VARIANT_SETTINGS`), the
@@ -41,9 +43,9 @@ class Form:
     package: str
     overrides: dict
 
-    def values(self, step: float) -> dict:
-        """The overrides at ``step`` (the tuned PI's depend on it)."""
-        return tuned_pi(step) if self.overrides == {"tuned": True} else dict(self.overrides)
+    def values(self, step: float, sensor: str | None = None) -> dict:
+        """The overrides at ``step`` (the tuned PI's depend on it, and on the sensor condition)."""
+        return tuned_pi(step, sensor or "ideal") if self.overrides == {"tuned": True} else dict(self.overrides)
 
 
 FORMS = (
@@ -83,13 +85,13 @@ class RatePoint:
 
 
 def rate_study(ssp_dir, forms=FORMS, steps=STEPS, draws: int = 8, seed: int = 0, stop: float | None = None,
-               workers: int = 1) -> list[RatePoint]:
-    """Every form at every step on the default cases of its package (module docstring)."""
+               workers: int = 1, sensor: str | None = None) -> list[RatePoint]:
+    """Every form at every step on the default cases of its package (module docstring), under ``sensor``."""
     points = []
     for form in forms:
-        cases = default_cases(Path(ssp_dir) / f"{form.package}.ssp", draws, seed)
+        cases = default_cases(Path(ssp_dir) / f"{form.package}.ssp", draws, seed, sensor=sensor)
         for step in steps:
-            evaluation = evaluate(cases, form.values(step), steps=(step,), stop=stop, workers=workers)
+            evaluation = evaluate(cases, form.values(step, sensor), steps=(step,), stop=stop, workers=workers)
             points.append(RatePoint.from_evaluation(form.name, step, evaluation))
     return points
 
