@@ -106,7 +106,7 @@ def test_fmus_run_where_only_fmpy_and_numpy_are_installed(built, tmp_path):
 def test_ssp_validates_and_declares_the_paper_scenarios(ssp):
     system = read_ssp(ssp)
     assert system.scenarios == ["fig3", "fig6", "saturated", "uncertain"] and system.scenario == "fig3"
-    assert [c.name for c in system.components] == ["reference", "controller", "plant", "disturbance"]
+    assert [c.name for c in system.components] == ["reference", "controller", "plant", "sensor", "disturbance"]
     assert (system.start_time, system.stop_time, system.step_size) == (0.0, 10.0, 1e-4)
     fig6 = read_ssp(ssp, "fig6").component("reference").parameters
     assert {k: float(v) for k, (_, v) in fig6.items()} == {"offset": 1000.0, "amplitude": 300.0, "omega": 5.0}
@@ -138,8 +138,8 @@ def test_bad_packages_give_one_clear_error(ssp, tmp_path):
         for item in source.namelist():
             data = source.read(item)
             if item == "SystemStructure.ssd":
-                data = data.replace(b'startConnector="F" endElement="controller"',
-                                    b'startConnector="Force" endElement="controller"')
+                data = data.replace(b'startConnector="F" endElement="sensor"',
+                                    b'startConnector="Force" endElement="sensor"')
             target.writestr(item, data)
     with pytest.raises(SspError, match="plant has no output connector 'Force'"):
         read_ssp(unknown)
@@ -147,8 +147,24 @@ def test_bad_packages_give_one_clear_error(ssp, tmp_path):
 
 # --- master ---------------------------------------------------------------------------------
 
-def test_gauss_seidel_order_puts_the_plant_before_the_controller(ssp):
-    assert gauss_seidel_order(read_ssp(ssp)) == ["reference", "disturbance", "plant", "controller"]
+def test_gauss_seidel_order_puts_the_plant_before_the_sensor_and_the_controller(ssp):
+    assert gauss_seidel_order(read_ssp(ssp)) == ["reference", "disturbance", "plant", "sensor", "controller"]
+
+
+def test_a_loop_is_broken_at_a_component_whose_outputs_depend_on_no_input(ssp):
+    """The plant's outputs depend on no input in InitialUnknowns, the sensor's and the controller's do; without
+    that knowledge (every output depending on its inputs) the fewest connected inputs decide: the sensor first."""
+    from ehsfmu.cosim.master import outputs_independent_of_inputs, package_model_descriptions
+
+    system = read_ssp(ssp)
+    descriptions = package_model_descriptions(system)
+    assert {n for n, d in descriptions.items() if outputs_independent_of_inputs(d)} == {"reference", "plant",
+                                                                                        "disturbance"}
+    for description in descriptions.values():
+        for unknown in description.initialUnknowns:
+            unknown.dependencies = None  # "depends on every known"
+    assert not outputs_independent_of_inputs(descriptions["plant"])
+    assert gauss_seidel_order(system, descriptions) == ["reference", "disturbance", "sensor", "controller", "plant"]
 
 
 def test_time_grid_is_exact_and_every_connector_is_recorded(fig3_runs):
