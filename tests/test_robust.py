@@ -513,3 +513,27 @@ def test_on_the_hf_plant_the_variants_beat_pi(native_ssp):
     # the tuned PI's row of docs/robustness.md's EHSPlantHF table, to its printed digits
     tuned = rows["PI tuned"]
     assert is_printed_as(tuned["max_error"], "0.492") and is_printed_as(tuned["total_variation_vin"], "24.7"), tuned
+
+
+def test_the_summary_counts_the_draws_a_controller_chatters_on_where_the_rows_carry_it():
+    from ehsfmu.studies.robustness import report, summary
+
+    rows = [{"controller": "PI tuned", "draw": d, "status": "ok", "max_error": 1.0, "saturated_share": share}
+            for d, share in enumerate((0.0, 0.002, 0.0, 0.5))]
+    (pi,) = summary(rows)
+    assert pi["chatters"] == 2  # a sample at the valve's limit after 2 s: metrics.chatters
+    (bare,) = summary([{k: v for k, v in row.items() if k != "saturated_share"} for row in rows])
+    assert bare["chatters"] is None and "| 0 | 0 | – | 1 |" in report([bare], [], [], {})
+
+
+@pytest.mark.fmu
+def test_a_monte_carlo_under_a_sensor_gives_each_draw_its_own_noise(native_ssp):
+    from ehsfmu.studies.robustness import Contender, monte_carlo
+
+    entrants = [Contender("PI tuned", "PI", {"controller.Kp": 0.4, "controller.Ki": 80.0})]
+    plain, ideal, noisy = (monte_carlo(native_ssp, draws=2, seed=0, step=1e-3, stop=3.0, entrants=entrants,
+                                       sensor=sensor) for sensor in (None, "ideal", "noisy"))
+    assert [r["max_error"] for r in ideal] == [r["max_error"] for r in plain]  # the perfect sensor: bit for bit
+    assert all(n["max_error"] > 3.0 * p["max_error"] for n, p in zip(noisy, plain))
+    with pytest.raises(ValueError, match="unknown sensor condition 'nope'"):
+        monte_carlo(native_ssp, draws=1, step=1e-3, stop=3.0, entrants=entrants, sensor="nope")

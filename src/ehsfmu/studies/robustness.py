@@ -10,8 +10,11 @@ nominal models. Every contender runs on the *same* draws, on the sweep's process
 scheduler (:func:`ehsfmu.studies.sweep.run_study`). A draw that fails (perturbing :math:`A_1, A_2`
 moves the chamber singularity) is a row with its error. Per contender (:func:`summary`): the share
 of draws with max |e| after 2 s within the band (2 N) and within 10 N, median, 99th percentile,
-worst, failures, failures where the tuned PI ran, and the median relative to the tuned PI's on the same
-draws; the histograms of max |e| (:func:`plot_histograms`).
+worst, failures, failures where the tuned PI ran, the draws it chatters on (where the rows carry the
+share of samples at the valve's limit after 2 s: :func:`ehsfmu.studies.metrics.chatters`, the
+definition of the tuner), and the median relative to the tuned PI's on the same draws; the histograms
+of max |e| (:func:`plot_histograms`). Under a named sensor condition (``sensor``) every draw gets
+its settings with a noise seed of its own, and the tuned PI is the one tuned for that sensor.
 
 **Higher-fidelity plant** (:func:`hf_comparison`): every contender on ``EHSForceControlHF*.ssp``
 (valve dynamics, orifice flows, supply pressure, leakage, friction, end stops), unchanged, plus
@@ -77,15 +80,16 @@ class Contender:
         return Path(ssp_dir) / f"EHSForceControl{'HF' if hf else ''}{SUFFIX[self.kind]}.ssp"
 
 
-def contenders(variants=(1, 2), baselines: bool = True, step: float = 1e-4) -> list[Contender]:
+def contenders(variants=(1, 2), baselines: bool = True, step: float = 1e-4, sensor: str | None = None
+               ) -> list[Contender]:
     """HOSMC (the paper's law), the variants ``variants`` with :data:`VARIANT_SETTINGS`; with ``baselines``
-    the PI tuned at ``step`` (a ValueError if it was not tuned there), the classical-rule PI, PIOBC tuned at
-    ``step`` (if it was tuned there) and PIOBC with the paper's gains."""
+    the PI tuned at ``step`` for ``sensor`` (default the perfect one; a ValueError if it was not tuned there),
+    the classical-rule PI, PIOBC tuned at ``step`` (if it was tuned there) and PIOBC with the paper's gains."""
     out = [Contender("HOSMC", "HOSMC")]
     out += [Contender(VARIANT_NAMES[k], "HOSMC", {"controller.disturbance_rejection": k, **VARIANT_SETTINGS})
             for k in variants]
     if baselines:
-        out += [Contender("PI tuned", "PI", tuned_pi(step)), Contender("PI (classical rule)", "PI")]
+        out += [Contender("PI tuned", "PI", tuned_pi(step, sensor or "ideal")), Contender("PI (classical rule)", "PI")]
         out += [Contender("PIOBC tuned", "PIOBC", tuned_piobc(step)) for h in TUNED_PIOBC
                 if abs(step - h) <= 1e-9 * h]
         out += [Contender("PIOBC (paper's gains)", "PIOBC")]
@@ -101,13 +105,19 @@ def _run_study(study: Study, workers: int, scheduler, on_row, progress_stream):
 
 def monte_carlo(ssp_dir, draws: int = 1000, seed: int = 0, fraction: float = 0.2, names=PERTURBED,
                 scenario: str = "fig3", step: float | None = 1e-4, stop: float | None = None, workers: int = 1,
-                scheduler=None, entrants=None, progress_stream=None, log=None) -> list[dict]:
+                scheduler=None, entrants=None, progress_stream=None, log=None, sensor: str | None = None) -> list[dict]:
     """Every contender of ``entrants`` (default :func:`contenders`) on the same ``draws`` perturbed plants.
 
     Returns one row per run: ``controller``, ``draw``, the perturbed values (``plant.<name>``),
-    the metrics of :data:`ehsfmu.studies.sweep.METRIC_COLUMNS`, ``status`` and ``error``.
+    the metrics of :data:`ehsfmu.studies.sweep.METRIC_COLUMNS`, ``status`` and ``error``. ``sensor``: a
+    named sensor condition in every run, draw i with the noise seed
+    :func:`ehsfmu.studies.tuning.noise_seed` (i, ``seed``).
     """
-    entrants = list(entrants or contenders())
+    from .sensors import sensor_condition
+    from .tuning import noise_seed
+
+    entrants = list(entrants or contenders(step=step or 1e-4, sensor=sensor))
+    condition = sensor_condition(sensor) if sensor is not None else None
     ssp_dir = Path(ssp_dir)
     perturbations = [(f"plant.{name}", fraction) for name in names]
     base = build_study(Contender("HOSMC", "HOSMC").package(ssp_dir), scenario, monte_carlo=draws,
@@ -120,7 +130,9 @@ def monte_carlo(ssp_dir, draws: int = 1000, seed: int = 0, fraction: float = 0.2
         runs, labels = [], []
         for contender in group:
             for index, draw in enumerate(base.runs):
-                runs.append({**draw, **contender.overrides})
+                # HOSMC's controllers have the told sensor_noise / measurement_delay, PI and PIOBC do not
+                settings = {} if condition is None else condition.settings(noise_seed(index, seed), kind == "HOSMC")
+                runs.append({**settings, **draw, **contender.overrides})
                 labels.append((contender.name, index))
         study = Study(group[0].package(ssp_dir), scenario, runs, step, stop, list(base.parameters))
         start = time.monotonic()
@@ -153,12 +165,15 @@ def summary(rows: list[dict], band: float = 2.0, wide: float = 10.0, reference: 
     for name, draws in by.items():
         errors = np.array([r["max_error"] if r["status"] == "ok" else math.inf for r in draws.values()])
         failed = [d for d, r in draws.items() if r["status"] != "ok"]
+        shares = [r.get("saturated_share") for r in draws.values() if r["status"] == "ok"]
+        chattering = (None if any(share is None for share in shares)
+                      else sum(1 for share in shares if share > 0.0))  # metrics.chatters, where the rows carry it
         median = float(np.median(errors)) if len(errors) else math.nan
         out.append({"controller": name, "draws": len(draws), "in_band": float(np.mean(errors <= band)),
                     "within_wide": float(np.mean(errors <= wide)), "median": median,
                     "p99": float(np.percentile(errors, 99, method="higher")), "worst": float(errors.max()),
                     "failed": len(failed),
-                    "failed_where_reference_ran": len([d for d in failed if d in ref_ok]),
+                    "failed_where_reference_ran": len([d for d in failed if d in ref_ok]), "chatters": chattering,
                     "median_over_reference": median / ref_median if ref_median > 0.0 else math.nan})
     return out
 
@@ -265,12 +280,14 @@ def report(mc_summary, hf_rows, nominal_rows, settings: dict) -> str:
     if mc_summary:
         lines += ["## Monte-Carlo: max |e| after 2 s", "",
                   "| controller | draws | ≤ 2 N | ≤ 10 N | median [N] | p99 [N] | worst [N] | failed "
-                  "| failed where the tuned PI ran | median / tuned PI's |",
-                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                  "| failed where the tuned PI ran | chatters | median / tuned PI's |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for s in mc_summary:
+            chatters = "–" if s.get("chatters") is None else s["chatters"]
             lines.append(f"| {s['controller']} | {s['draws']} | {100 * s['in_band']:.1f} % "
                          f"| {100 * s['within_wide']:.1f} % | {_g(s['median'])} | {_g(s['p99'])} | {_g(s['worst'])} "
-                         f"| {s['failed']} | {s['failed_where_reference_ran']} | {_g(s['median_over_reference'])} |")
+                         f"| {s['failed']} | {s['failed_where_reference_ran']} | {chatters} "
+                         f"| {_g(s['median_over_reference'])} |")
         lines.append("")
     if hf_rows:
         lines += ["## EHSPlantHF (nominal parameters)", "",
