@@ -6,9 +6,10 @@
 - The declaration is what the FMUs do: perturb each input in initialization mode and watch
   every output after ``exitInitializationMode`` (an output changes exactly for the inputs
   declared); after a step, setting an input changes no output until the next step
-  (``Outputs`` dependencies are empty), all 7 models, both native editions.
+  (``Outputs`` dependencies are empty), all 8 models, both native editions.
 - Every FMU has the ``DefaultExperiment`` of the scenarios it is made for.
 - Each native FMU's ``sources/`` holds the C files its binary links, no other model's.
+- docs/fmu-interfaces.md lists every FMU's variables and its FMI 3.0 ``time`` as the FMUs declare them.
 """
 from __future__ import annotations
 
@@ -218,3 +219,31 @@ def test_each_native_fmu_ships_the_c_files_its_binary_links_and_no_other_models(
     needed = {"plant.c"} if name in ("EHSPlantHF", "HOSMCController", "PIOBCController") else set()
     assert shipped & others == needed, "a model file the binary does not need is shipped"
     assert {"fmi2.c", "fmi3.c"} & shipped == {f"fmi{version}.c"}
+
+
+# --- the interfaces page ------------------------------------------------------------------------
+
+def test_the_interfaces_page_is_the_generated_one(root):
+    """Every FMU's section of docs/fmu-interfaces.md is what ehsfmu.fmi.interface_docs generates from the
+    interface tables (regenerate: python -m ehsfmu.fmi.interface_docs docs/fmu-interfaces.md)."""
+    from ehsfmu.fmi.interface_docs import updated_page
+
+    page = (root / "docs" / "fmu-interfaces.md").read_text()
+    assert page == updated_page(page)
+    for interface in INTERFACES.values():
+        assert f"## `{interface.name}`" in page
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_interfaces_page_gives_each_fmi3_fmu_s_time_and_variables_as_declared(root, built, name):
+    import re
+
+    page = (root / "docs" / "fmu-interfaces.md").read_text()
+    section = page[page.index(f"## `{name}`"):]
+    section = section[:section.index("\n## ", 1)]
+    description = read_model_description(str(built / "fmus" / "fmi3" / f"{name}.fmu"))
+    references = {v.name: v.valueReference for v in description.modelVariables}
+    (time_reference,) = re.findall(r"`time` \[s\] has value reference (\d+)", section)
+    assert int(time_reference) == references["time"]
+    rows = dict(re.findall(r"^\| `(\w+)` \| (\d+) \|", section, re.M))
+    assert {n: int(r) for n, r in rows.items()} == {n: r for n, r in references.items() if n != "time"}
