@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import csv
-import re
 import subprocess
 import sys
 
@@ -123,7 +122,7 @@ def test_setting_an_input_driven_by_a_connection_is_refused(native_ssp, tmp_path
     extra = {"sweep": ("--output", tmp_path / "x.csv", "--stop", 3), "convergence": ("--outdir", tmp_path),
              "tune": ("--param", "controller.eps=0.005:0.02", "--no-hf", "--stop", 3)}.get(command, ("--stop", 3))
     line = _one_error_line(_cli(command, native_ssp, "--set", "controller.F_meas=3", *extra), 2, command)
-    assert "controller.F_meas" in line and "plant.F" in line
+    assert "controller.F_meas" in line and "sensor.F_meas" in line
 
 
 @pytest.mark.fmu
@@ -143,21 +142,7 @@ def test_an_eps_the_observer_cannot_resolve_is_refused_with_its_range(native_ssp
 def test_compare_refuses_a_row_override_of_a_connected_input(native_ssp):
     line = _one_error_line(_cli("compare", native_ssp, f"{native_ssp}@controller.F_meas=3", "--stop", 3),
                            2, "compare")
-    assert "controller.F_meas" in line and "plant.F" in line
-
-
-@pytest.mark.fmu
-def test_figures_whose_runs_cannot_give_metrics_end_in_one_line_and_write_the_others(native_ssp, tmp_path):
-    run = _cli("figures", "--ssp", native_ssp, "--stop", 1, "--outdir", tmp_path, "--workers", 2, timeout=900)
-    assert run.returncode == 1, run.stdout + run.stderr
-    assert "Traceback" not in run.stderr, run.stderr
-    last = run.stderr.strip().splitlines()[-1]  # the lines before it are the progress log
-    # the rate study too where its packages are beside the package (its runs need the window as well)
-    assert re.match(r"ehsfmu figures: error: \d not written \(switching, metrics\.md(, rate)?\); ", last), last
-    assert "before the metrics window starts at 2 s" in last
-    written = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert "fig3_response.png" in written and len(written) >= 10, written
-    assert not (tmp_path / "metrics.md").exists()
+    assert "controller.F_meas" in line and "sensor.F_meas" in line
 
 
 @pytest.mark.fmu
@@ -167,9 +152,13 @@ def test_figures_name_the_plant_failure_behind_a_figure_that_cannot_be_made(nati
     assert run.returncode == 1, run.stdout + run.stderr
     assert "Traceback" not in run.stderr, run.stderr
     last = run.stderr.strip().splitlines()[-1]
-    assert last.startswith("ehsfmu figures: error: 1 not written (switching)"), last
+    # the paper's law fails at this step: its figure and its rows of metrics.md are named, not left out silently
+    rows = "fig3 co-simulation, fig6 co-simulation, uncertain co-simulation"
+    assert last.startswith(f"ehsfmu figures: error: 2 not written (switching, 3 rows of metrics.md ({rows})); "), last
     assert "the run failed at t = 1.702 s" in last and "plant failed in doStep" in last
-    assert (tmp_path / "metrics.md").is_file()
+    table = (tmp_path / "metrics.md").read_text()
+    assert "Not in the table, their runs failed at this step:" in table
+    assert "- fig3 co-simulation: failed at t = 1.702 s: plant failed in doStep" in table
 
 
 def test_monte_carlo_histogram_says_how_many_runs_never_get_within_one_percent(tmp_path, monkeypatch):

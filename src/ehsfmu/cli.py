@@ -28,8 +28,8 @@ PLOT_SUFFIXES = {".png": "PNG", ".pdf": "PDF", ".svg": "SVG"}
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.IGNORECASE)
 
 
-class UsageError(ValueError):
-    """A bad combination of arguments found after parsing: exit status 2, as argparse's own errors."""
+from .cli_checks import (UsageError, check_grid, check_known_parameters, check_output_interval, check_scenario,
+                         check_tuning_ranges)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -94,17 +94,48 @@ def _add_parameters(parser) -> None:
                              "after the scenario and before --set")
 
 
-def _overrides(args) -> dict:
-    """``--parameters`` then ``--set``: the later wins. A bad parameter file is a usage error."""
+def _add_sensor(parser) -> None:
+    from .studies.sensors import SENSOR_CONDITIONS
+
+    parser.add_argument("--sensor", metavar="NAME",
+                        help=f"a named sensor condition ({', '.join(SENSOR_CONDITIONS)}): its sensor.* values, and "
+                             "the controller's sensor_noise and measurement_delay where it has them; --set wins")
+
+
+def _overrides(args, ssp=None, sensor: bool = True) -> dict:
+    """``--sensor``'s values (for package ``ssp``; not with ``sensor=False``), then ``--parameters``, then
+    ``--set``: the later wins.
+
+    A bad parameter file, an unknown sensor condition or a package without a sensor is a usage error.
+    """
+    from .cli_checks import sensor_values
     from .cosim.ssp import SspError, read_parameter_file
 
     values = {}
+    if sensor and getattr(args, "sensor", None) is not None:
+        values = sensor_values(ssp if ssp is not None else args.ssp, args.sensor)
     if getattr(args, "parameters", None) is not None:
         try:
-            values = read_parameter_file(args.parameters)
+            values.update(read_parameter_file(args.parameters))
         except SspError as error:
             raise UsageError(f"--parameters {error}") from None
     return {**values, **dict(args.assignments)}
+
+
+def _check_run_grid(ssp, step, stop, output_interval=None, also=()) -> None:
+    """The step and stop of a run of ``ssp`` (the SSD's where not given) checked before it opens: a UsageError."""
+    from .cosim.ssp import SspError, read_ssp
+
+    try:
+        system = read_ssp(ssp)
+    except (SspError, OSError, ValueError):
+        return  # the run's own opening reports a bad package
+    t0 = system.start_time or 0.0
+    h = step if step is not None else (system.step_size or 1e-4)
+    t_end = stop if stop is not None else (system.stop_time or 10.0)
+    check_grid(h, t0, t_end, "--step" if step is not None else "the SSD's step", also)
+    if output_interval is not None:
+        check_output_interval(h, round((t_end - t0) / h), output_interval)
 
 
 def _add_workers(parser) -> None:
@@ -165,6 +196,7 @@ def _add_run_commands(commands) -> None:
     simulate = commands.add_parser("simulate", help="co-simulate an SSP package")
     simulate.add_argument("ssp", type=Path, help="the .ssp package")
     simulate.add_argument("--scenario", help="scenario of the package (resources/<scenario>/*.ssv) to apply")
+    _add_sensor(simulate)
     _add_parameters(simulate)
     _add_set(simulate)
     simulate.add_argument("--step", type=_positive, help="communication step [s] (default: the SSD's)")
@@ -187,6 +219,7 @@ def _add_run_commands(commands) -> None:
     compare.add_argument("ssps", nargs="+", metavar="SSP[@component.param=value,...]",
                          help="the .ssp packages, each optionally with overrides of its own row")
     compare.add_argument("--scenario", help="scenario (resources/<scenario>/*.ssv) applied to every package")
+    _add_sensor(compare)
     _add_parameters(compare)
     _add_set(compare, help="override a parameter in every package (repeatable)")
     compare.add_argument("--step", type=_positive, help="communication step [s] (default: each SSD's)")
@@ -200,6 +233,7 @@ def _add_study_commands(commands) -> None:
     sweep = commands.add_parser("sweep", help="a parameter grid and/or Monte-Carlo study on worker processes")
     sweep.add_argument("ssp", type=Path, help="the .ssp package")
     sweep.add_argument("--scenario", help="scenario of the package to apply")
+    _add_sensor(sweep)
     sweep.add_argument("--grid", action="append", default=[], metavar="COMPONENT.PARAM=V1,V2,...",
                        help="values of one parameter (repeatable: the grid is their product)")
     sweep.add_argument("--monte-carlo", type=int, default=0, metavar="N", help="perturbed samples per grid point")
@@ -237,6 +271,7 @@ def _add_study_commands(commands) -> None:
     convergence = commands.add_parser("convergence", help="tracking error against the communication step")
     convergence.add_argument("ssp", type=Path, help="the .ssp package")
     convergence.add_argument("--scenario", help="scenario of the package (resources/<scenario>/*.ssv) to apply")
+    _add_sensor(convergence)
     _add_set(convergence)
     convergence.add_argument("--steps", type=_positive_list, default=None,
                              help="communication steps [s], comma-separated (default: 1e-3 ... 2.5e-5)")
@@ -257,7 +292,7 @@ def _add_study_commands(commands) -> None:
 
 
 def _add_tune_command(commands) -> None:
-    from .studies.tuning import DEFAULT_DRAWS, DEFAULT_TRIALS
+    from .studies.tuning import DEFAULT_DRAWS, DEFAULT_HOLDOUT, DEFAULT_TRIALS
 
     tune = commands.add_parser("tune", help="tune parameters for the worst max |e| over a set of cases, without "
                                             "chattering, failing or exceeding the valve's input range")
@@ -268,8 +303,12 @@ def _add_tune_command(commands) -> None:
     tune.add_argument("--step", dest="steps", action="append", type=_positive, default=[], metavar="H",
                       help="communication step [s]; repeatable, every case runs at each (default: the SSD's)")
     _add_set(tune, help="a parameter held fixed in every case (repeatable)", metavar="COMPONENT.PARAM=V")
+    _add_sensor(tune)
     tune.add_argument("--draws", type=int, default=DEFAULT_DRAWS,
                       help=f"perturbed plants, the draws of ehsfmu robustness (default {DEFAULT_DRAWS})")
+    tune.add_argument("--holdout", type=int, default=DEFAULT_HOLDOUT,
+                      help=f"perturbed plants never tuned on, the robustness draws after --draws, checked for the "
+                           f"best points (default {DEFAULT_HOLDOUT}; 0: none)")
     tune.add_argument("--seed", type=int, default=0, help="seed of the draws and of the optimizer (default 0)")
     tune.add_argument("--trials", type=int, default=DEFAULT_TRIALS,
                       help=f"at most this many points evaluated (default {DEFAULT_TRIALS})")
@@ -291,7 +330,7 @@ def _tune_plan(args):
     from .cosim.master import ParameterError
     from .cosim.ssp import SspError
     from .studies.comparison import check_package
-    from .studies.tuning import TuningError, default_cases, parse_bound
+    from .studies.tuning import TuningError, default_cases, holdout_cases, parse_bound
 
     if args.output is not None and (args.output.is_dir() or args.output.suffix.lower() != ".ssv"):
         raise UsageError(f"--output {args.output}: name a file ending in .ssv (an SSP parameter set)")
@@ -305,29 +344,49 @@ def _tune_plan(args):
             raise SspError(f"{args.ssp}: no such SSP file")
         _refuse_connected(args.ssp, [name for name, _ in args.assignments])
         hf = False if args.no_hf else (args.hf if args.hf is not None else True)
-        return default_cases(args.ssp, args.draws, args.seed, hf), bounds
+        if args.sensor is not None:
+            from .cli_checks import sensor_values
+
+            sensor_values(args.ssp, args.sensor)  # an unknown name or a package without a sensor: one line
+        cases = default_cases(args.ssp, args.draws, args.seed, hf, sensor=args.sensor)
+        args.holdout_cases = holdout_cases(args.ssp, args.holdout, args.seed, after=max(args.draws, 0),
+                                           sensor=args.sensor) if args.holdout else None
     except (TuningError, ParameterError) as error:
         raise UsageError(str(error)) from None
+    packages = list(dict.fromkeys(case.ssp for case in cases))
+    for step in args.steps or [None]:
+        for package in packages:
+            _check_run_grid(package, step, args.stop)
+    check_tuning_ranges(packages, bounds)
+    args.fixed = _overrides(args, sensor=False)  # the cases carry the sensor, each its own noise seed
+    return cases, bounds
 
 
 def _tune(args) -> int:
     from .cosim.master import ParameterError
     from .studies.pool import release_prepared
+    from .app.tuner import edges
     from .studies.tuning import TuningError, results_table, tune, write_parameter_set
 
     cases, bounds = _tune_plan(args)
     try:
-        result = tune(cases, bounds, args.steps or (None,), _overrides(args), args.seed, args.trials, args.stop,
-                      args.window, args.workers, args.scheduler, progress_stream=sys.stderr)
+        result = tune(cases, bounds, args.steps or (None,), args.fixed, args.seed, args.trials, args.stop,
+                      args.window, args.workers, args.scheduler, progress_stream=sys.stderr,
+                      holdout=args.holdout_cases)
     except (TuningError, ParameterError) as error:
         raise UsageError(str(error)) from None
     finally:
         release_prepared()
     print(f"{args.ssp.name}: {len(cases)} cases, {result.trials} trials (differential evolution, seed {args.seed})")
     print(results_table(result.evaluation, args.window), end="")
+    if getattr(result, "holdout", None) is not None:
+        print(f"\nthe hold-out (never tuned on), at the reported point:\n" + results_table(result.holdout, args.window),
+              end="")
     if not result.feasible:
         print(f"ehsfmu tune: {result.infeasible_message()}", file=sys.stderr)
         return 1
+    for edge in edges(result.bounds, result.best):
+        print(f"ehsfmu tune: warning: {edge}", file=sys.stderr)
     if args.output is not None:
         print(write_parameter_set(args.output, result))
     print(result.line())
@@ -348,7 +407,7 @@ def _app(args) -> int:
     if missing:
         raise SspError(f"no such SSP file: {', '.join(missing)}")
     if not 0 < args.port < 65536:
-        raise ValueError(f"--port {args.port}: allowed range 1 ... 65535")
+        raise UsageError(f"--port {args.port}: allowed range 1 ... 65535")
     try:
         from .app.access import page_token
         from .app.page import serve
@@ -370,15 +429,26 @@ def _convergence(args) -> int:
     from .cosim.ssp import read_ssp
     from .studies.comparison import check_package
     from .studies.convergence import DEFAULT_STEPS, convergence_study, convergence_table, plot_convergence
+    from .studies.convergence import WINDOW as CONVERGENCE_WINDOW
 
     if args.workers < 1:
         raise UsageError(f"--workers {args.workers}: allowed range >= 1")
     check_package(args.ssp)
     _refuse_connected(args.ssp, [name for name, _ in args.assignments])
+    if args.stop <= CONVERGENCE_WINDOW:
+        raise UsageError(f"--stop {args.stop:g}: the errors are measured after {CONVERGENCE_WINDOW:g} s; give a "
+                         f"stop after it (default 5)")
+    check_scenario(args.ssp, args.scenario)
+    steps = args.steps or DEFAULT_STEPS
+    for step in steps:
+        _check_run_grid(args.ssp, step, args.stop)
+    overrides = _overrides(args)
+    if args.ssp.is_file():
+        check_known_parameters(args.ssp, overrides)
     # without --scenario the SSD's own bindings apply: name the scenario they bind (fig3 in the project's packages)
     name = args.scenario or read_ssp(args.ssp).scenario or "default"
-    rows = convergence_study(args.ssp, args.scenario, steps=args.steps or DEFAULT_STEPS, stop=args.stop,
-                             gammas=args.gammas or (None,), overrides=dict(args.assignments),
+    rows = convergence_study(args.ssp, args.scenario, steps=steps, stop=args.stop,
+                             gammas=args.gammas or (None,), overrides=overrides,
                              log=lambda m: print(m, file=sys.stderr), workers=args.workers)
     args.outdir.mkdir(parents=True, exist_ok=True)
     table = convergence_table(rows)
@@ -392,29 +462,67 @@ def _convergence(args) -> int:
     return 0
 
 
-def _plot(result, path: Path) -> None:
+#: The input range of a real servo valve [V], drawn beside an unlimited controller's output.
+VALVE_RANGE = 10.0
+
+
+def _output_limit(ssp, scenario, overrides) -> float | None:
+    """The controller's output limit ±Vmax [V] of the run, or None where its output is not limited."""
+    from .cosim.master import ParameterError
+    from .studies.pool import prepared
+
+    try:
+        system = prepared(ssp, scenario)
+        values = {tunable.key: tunable.value for tunable in system.tunables}
+        values.update(system.check(overrides))
+    except (ParameterError, ValueError, OSError):
+        return None
+    if values.get("controller.saturate_output") and values.get("controller.Vmax") is not None:
+        return float(values["controller.Vmax"])
+    return None
+
+
+def _plot(result, path: Path, window: float = 2.0, limit: float | None = None) -> None:
+    """Force, error, the error after the steady window (its own scale: the start does not hide it) and Vin.
+
+    The Vin panel draws the controller's output limit ±``limit``, or says the output is not limited.
+    """
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     names = result.dtype.names
     time = result["time"]
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    steady = time >= window - 1e-12
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
     if "reference.F_ref" in names:
         axes[0].plot(time, result["reference.F_ref"], "k--", lw=1, label="reference.F_ref")
     if "plant.F" in names:
         axes[0].plot(time, result["plant.F"], label="plant.F")
     axes[0].set_ylabel("force [N]")
-    axes[0].legend()
+    axes[0].legend(loc="lower right")
     if "reference.F_ref" in names and "plant.F" in names:
-        axes[1].plot(time, result["reference.F_ref"] - result["plant.F"])
+        error = result["reference.F_ref"] - result["plant.F"]
+        axes[1].plot(time, error)
+        if np.count_nonzero(steady) > 1:
+            axes[2].plot(time[steady], error[steady], color="C1")
+            axes[2].set_xlim(time[0], time[-1])
+        else:
+            axes[2].text(0.5, 0.5, f"the run ends before {window:g} s", transform=axes[2].transAxes, ha="center")
     axes[1].set_ylabel("error [N]")
+    axes[2].set_ylabel(f"error after {window:g} s [N]")
     if "controller.Vin" in names:
-        axes[2].plot(time, result["controller.Vin"])
-    axes[2].set(ylabel="Vin [V]", xlabel="t [s]")
+        axes[3].plot(time, result["controller.Vin"])
+        for level in (-(limit or VALVE_RANGE), limit or VALVE_RANGE):
+            axes[3].axhline(level, color="k", ls=":", lw=1)
+        axes[3].set_title(f"controller output limited to ±{limit:g} V (dotted)" if limit is not None else
+                          f"controller output not limited (saturate_output false); dotted: a real valve's "
+                          f"±{VALVE_RANGE:g} V", fontsize=9)
+    axes[3].set(ylabel="Vin [V]", xlabel="t [s]")
     # fixed margins (room for six-digit tick labels): tight_layout would draw the figure once more
-    fig.subplots_adjust(left=0.11, right=0.98, bottom=0.06, top=0.98, hspace=0.08)
+    fig.subplots_adjust(left=0.11, right=0.98, bottom=0.05, top=0.98, hspace=0.16)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120, pil_kwargs={"compress_level": 1})  # fast zlib: the PNG is ~10 % larger
     plt.close(fig)
@@ -426,6 +534,12 @@ def _check_simulate_arguments(args) -> None:
 
     check_package(args.ssp)
     _refuse_connected(args.ssp, [name for name, _ in args.assignments])
+    if args.engine == "libcosim" and args.algorithm == "gauss-seidel":
+        raise ValueError("--algorithm gauss-seidel: libcosim's fixed-step algorithm is jacobi")
+    if args.engine == "libcosim" and args.output_interval is not None:
+        raise ValueError("--output-interval: the libcosim engine records every step")
+    check_scenario(args.ssp, args.scenario)
+    _check_run_grid(args.ssp, args.step, args.stop, args.output_interval)
     _check_file_name("--output", args.output, OUTPUT_SUFFIXES)
     _check_file_name("--plot", args.plot, PLOT_SUFFIXES)
     if args.output is not None and args.output.suffix.lower() == ".parquet":
@@ -434,14 +548,9 @@ def _check_simulate_arguments(args) -> None:
         if args.engine == "libcosim":
             raise UsageError(f"--output {args.output}: the libcosim engine writes CSV only")
         file_sink(args.output)
-
-
-def _divisor(grid) -> float:
-    """The largest output interval at most the asked one that divides the run (a whole number of steps)."""
-    every = min(grid.every, grid.n)
-    while grid.n % every:
-        every -= 1
-    return every * grid.h
+    args.overrides = _overrides(args)
+    if args.ssp.is_file():
+        check_known_parameters(args.ssp, args.overrides)
 
 
 def _steady_samples(grid, window: float) -> int:
@@ -460,12 +569,8 @@ def _simulate(args) -> int:
     from .studies.progress import progress_bar
 
     args.algorithm = args.algorithm or "gauss-seidel"
-    with CoSimulation(args.ssp, args.scenario, _overrides(args)) as cosim:
+    with CoSimulation(args.ssp, args.scenario, args.overrides) as cosim:
         grid = cosim.grid(args.step, args.stop, output_interval=args.output_interval)
-        if grid.n % grid.every:
-            raise UsageError(f"--output-interval {args.output_interval:g} does not divide the run "
-                             f"({grid.n} steps of {grid.h:g} s, {grid.n * grid.h:g} s): the final state would "
-                             f"not be recorded; give a divisor of it, e.g. {_divisor(grid):g}")
         metrics = MetricsSink(window=args.window)
         sinks = [metrics] if metrics.applies(cosim.columns) else []
         writer = Decimated(file_sink(args.output), grid.every) if args.output is not None else None
@@ -492,7 +597,7 @@ def _simulate(args) -> int:
                 return 130
         scenario = cosim.system.scenario
     if plot is not None:
-        _plot(plot.result, args.plot)
+        _plot(plot.result, args.plot, args.window, _output_limit(args.ssp, args.scenario, args.overrides))
     print(f"{args.ssp.name}: scenario {scenario}, {grid.n} steps of {grid.h:g} s, {args.algorithm}"
           + (f", {writer.rows} rows in {args.output}" if writer is not None else ""))
     if sinks and sinks[0] is metrics:
@@ -524,12 +629,8 @@ def _simulate_libcosim(args) -> int:
     from .cosim.master import CoSimulationError, write_csv
     from .studies.metrics import tracking_metrics
 
-    if args.algorithm == "gauss-seidel":
-        raise ValueError("--algorithm gauss-seidel: libcosim's fixed-step algorithm is jacobi")
-    if args.output_interval is not None:
-        raise ValueError("--output-interval: the libcosim engine records every step")
     try:
-        result = simulate_ssp_libcosim(args.ssp, args.scenario, _overrides(args), step=args.step,
+        result = simulate_ssp_libcosim(args.ssp, args.scenario, args.overrides, step=args.step,
                                        stop=args.stop)
     except CoSimulationError as error:
         if args.output is not None and error.result is not None:
@@ -538,7 +639,7 @@ def _simulate_libcosim(args) -> int:
     if args.output is not None:
         write_csv(result, args.output)
     if args.plot is not None:
-        _plot(result, args.plot)
+        _plot(result, args.plot, args.window, _output_limit(args.ssp, args.scenario, args.overrides))
     names = result.dtype.names
     from .cosim.ssp import read_ssp
 
@@ -558,18 +659,22 @@ def _compare(args) -> int:
     from .studies.comparison import compare_systems, comparison_markdown, parse_system, write_comparison
 
     systems = [parse_system(text) for text in args.ssps]
-    for text, (path, own) in zip(args.ssps, systems):
-        if path.is_file():  # a missing package is its row's error
-            _refuse_connected(path, [name for name, _ in args.assignments])
-            _refuse_connected(path, list(own), text.partition("@")[0] + "@")
     if args.stop is not None and args.stop <= args.window:
         raise UsageError(f"--stop {args.stop:g} must be after the window start {args.window:g} s")
     if args.output is not None and args.output.is_dir():
         raise UsageError(f"--output {args.output}: is a folder; name a file (.csv, else markdown)")
+    common = {}
+    for text, (path, own) in zip(args.ssps, systems):
+        if path.is_file():  # a missing package is its row's error
+            _refuse_connected(path, [name for name, _ in args.assignments])
+            _refuse_connected(path, list(own), text.partition("@")[0] + "@")
+            check_scenario(path, args.scenario)
+            _check_run_grid(path, args.step, args.stop)
+            common[path] = _overrides(args, path)  # a parameter a package lacks is its row's error
     # a package that is missing or broken is a row with its error, as an FMU failing is
     rows = compare_systems(systems, args.scenario, step=args.step, stop=args.stop,
-                           overrides=_overrides(args), window=args.window,
-                           log=lambda m: print(m, file=sys.stderr))
+                           window=args.window, log=lambda m: print(m, file=sys.stderr),
+                           overrides_of=lambda path: common.get(path, _overrides(args, path)))
     scenario = args.scenario or "of each package's SSD (its parameter bindings)"
     print(f"scenario {scenario}" + (f", h = {args.step:g} s" if args.step else ""))
     print(comparison_markdown(rows, args.window), end="")
@@ -615,9 +720,12 @@ def _sweep(args) -> int:
         _refuse_repeated(grid, perturbed, dict(args.assignments))
         _refuse_connected(args.ssp, list(dict(args.assignments)))
         _refuse_connected(args.ssp, [n for n, _ in grid], "--grid")
+        check_scenario(args.ssp, args.scenario)
+        _check_run_grid(args.ssp, args.step, args.stop)
+        varied = {n for n, _ in grid} | {n for n, _ in perturbed}  # a --grid of a sensor value beats --sensor
+        fixed = {name: value for name, value in _overrides(args).items() if name not in varied}
         study = build_study(args.ssp, args.scenario, grid, args.monte_carlo,
-                            perturbed, args.seed, args.step, args.stop,
-                            fixed=_overrides(args), window=args.window)
+                            perturbed, args.seed, args.step, args.stop, fixed=fixed, window=args.window)
     except (ParameterError, ValueError) as error:
         print(f"ehsfmu sweep: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 2
@@ -659,6 +767,7 @@ def _figures(args) -> int:
         check_package(ssp)
     if not ssp.is_file():
         raise SspError(f"{ssp}: no such SSP package (build it with: python build_fmu.py)")
+    _check_figures_grid(args.step, args.stop)
     failures = []
     try:
         for path in write_figures(args.outdir, ssp, step=args.step, stop=args.stop, workers=args.workers,
@@ -674,12 +783,36 @@ def _figures(args) -> int:
     return 0
 
 
+def _check_figures_grid(step: float, stop: float) -> None:
+    """The figures' runs (``stop``, their first second) and the rate study's (its steps, ``stop``) can be made."""
+    from .studies.figures import METRICS_WINDOW
+    from .studies.rate import STEPS as RATE_STEPS
+
+    if stop <= METRICS_WINDOW:
+        raise UsageError(f"--stop {stop:g}: the metrics and the error panels after {METRICS_WINDOW:g} s need a stop "
+                         f"after it, e.g. --stop {2 * METRICS_WINDOW:g} (default 10)")
+    check_grid(step, 0.0, stop, "--step", also=(1.0,))
+    for rate_step in RATE_STEPS:
+        if abs(round(stop / rate_step) * rate_step - stop) > 1e-9 * stop:
+            whole = round(stop / max(RATE_STEPS)) * max(RATE_STEPS)
+            raise UsageError(f"--stop {stop:g}: the rate study's step {rate_step:g} s does not divide it; give a "
+                             f"whole multiple of {max(RATE_STEPS):g} s, e.g. --stop {whole:g}")
+
+
 class _FiguresFailed(Exception):
     """A figure's run failed: one line, exit status 1."""
 
 
 def _robustness(args) -> int:
     from .studies.robustness import run
+
+    if args.draws < 1:
+        raise UsageError(f"--draws {args.draws}: allowed range >= 1")
+    if not 0 < args.perturb < 100:
+        raise UsageError(f"--perturb {args.perturb:g}: allowed range 0 < P < 100 (a half-width in %)")
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: allowed range >= 1")
+    check_grid(args.step, 0.0, args.stop if args.stop is not None else 10.0, "--step")
 
     print(run(args), end="")
     print(args.output / "robustness.md")

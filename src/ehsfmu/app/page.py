@@ -187,6 +187,7 @@ def parse_values(controls: list[Control], entries: dict) -> tuple[dict, dict]:
 
 def parse_grid(step_text, stop_text) -> tuple[float | None, float | None, dict[str, str]]:
     """``(step, stop, refusals)`` of the typed step and stop time: a refused one is None, with its message."""
+    from ..cosim.master import MAX_STEPS as CLI_MAX_STEPS
     from ..cosim.master import TimeGrid
 
     refusals, numbers = {"step": "", "stop": ""}, {}
@@ -205,7 +206,7 @@ def parse_grid(step_text, stop_text) -> tuple[float | None, float | None, dict[s
     if step is not None and stop is not None:
         if stop / step > MAX_STEPS:
             refusals["stop"] = (f"stop = {stop:g} s is {stop / step:.3g} steps of {step:g} s: the page runs at most "
-                                f"{MAX_STEPS:g} (ehsfmu simulate has no such limit)")
+                                f"{MAX_STEPS:g} (ehsfmu simulate runs up to {CLI_MAX_STEPS:.0e}, streaming with --output)")
             return step, None, refusals
         try:
             TimeGrid.of(0.0, step, stop)
@@ -447,10 +448,33 @@ GROUPS = {"nominal": ("model: ", "the controller's model of the actuator (nomina
                                  "under plant)")}
 
 
+def _tuned_values(key: str) -> list[float]:
+    """The values ``ehsfmu tune`` found for ``key`` at any step (the tuned PI and PIOBC tables), if any."""
+    from ..studies.baselines import TUNED_PI, TUNED_PIOBC
+
+    def found(table) -> list[float]:  # a table by step, or by sensor condition then step
+        if isinstance(table.get(key), float):
+            return [table[key]]
+        return [value for inner in table.values() if isinstance(inner, dict) for value in found(inner)]
+
+    return found({"pi": TUNED_PI, "piobc": TUNED_PIOBC})
+
+
 def tune_range(control: Control) -> tuple[float, float]:
-    """The default range of a tuned parameter: its slider's span, as values."""
+    """The default range of a tuned parameter: its slider's span, as values, widened to hold the tuned values.
+
+    A parameter ``ehsfmu tune`` has tuned (:data:`~ehsfmu.studies.baselines.TUNED_PI`, ``TUNED_PIOBC``)
+    gets a range holding every tuned value with a factor of 2 to spare (within the allowed range): a
+    decade around the classical-rule Ki (0.0671-6.71) would pin the search far below the tuned 46-95.
+    """
     low, high = slider_range(control)
-    return (10.0 ** low, 10.0 ** high) if _is_log(control) else (low, high)
+    low, high = (10.0 ** low, 10.0 ** high) if _is_log(control) else (low, high)
+    tuned = _tuned_values(control.key)
+    if tuned:
+        low, high = min(low, min(tuned) / 2.0), max(high, max(tuned) * 2.0)
+        if control.high is not None:
+            high = min(high, control.high)
+    return low, high
 
 
 def _real_widgets(control: Control) -> list:

@@ -30,7 +30,7 @@ from ..cosim.prepared import PreparedSystem
 from ..cosim.ssp import read_ssp
 from ..models.interfaces import INTERFACES
 
-__all__ = ["Control", "open_system", "controls_of", "decimate_min_max", "decimate_abs_max",
+__all__ = ["Control", "open_system", "controls_of", "range_of", "decimate_min_max", "decimate_abs_max",
            "TRACE_BUCKETS"]
 
 #: Buckets of the min/max decimation: a trace sent to the browser has at most twice as many points,
@@ -147,6 +147,20 @@ class Control:
         if bad:
             raise ValueError(f"{label} is out of range: allowed {self.allowed}")
         return number
+
+
+def range_of(control: Control, text) -> tuple[float, float]:
+    """``LOW:HIGH`` typed for ``control``, both ends allowed values, ``LOW < HIGH``; ``ValueError`` otherwise.
+
+    The page's check of a tuning range, and ``ehsfmu tune --param``'s.
+    """
+    low_text, colon, high_text = str(text or "").partition(":")
+    if not colon:
+        raise ValueError(f"{control.key} range {text!r}: expected LOW:HIGH")
+    low, high = control.parse(low_text), control.parse(high_text)
+    if not low < high:
+        raise ValueError(f"{control.key} range {text!r}: expected LOW < HIGH")
+    return low, high
 
 
 def _dataclass_fields(ssp_path) -> dict[str, tuple[dict, str]]:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from ..studies.tuning import DEFAULT_DRAWS as TUNE_DRAWS
 from ..studies.tuning import DEFAULT_TRIALS as TUNE_TRIALS
+from .session import range_of
 from .page import MAX_TUNINGS, _sessions, _sessions_lock, _text, band_setting, parse_grid, session
 from .tuner import DEFAULT_DRAWS, DEFAULT_FRACTION, DEFAULT_STOP, DEFAULT_TRIALS, TuneRequest, TuningJob
 
@@ -64,17 +65,6 @@ def tune_section():
 # ---- the request ---------------------------------------------------------------------------------
 
 
-def parse_range(control, text) -> tuple[float, float]:
-    """``LOW:HIGH`` typed for ``control``, both ends allowed values, ``LOW < HIGH``; ``ValueError`` otherwise."""
-    low_text, colon, high_text = str(text or "").partition(":")
-    if not colon:
-        raise ValueError(f"{control.key} range {text!r}: expected LOW:HIGH")
-    low, high = control.parse(low_text), control.parse(high_text)
-    if not low < high:
-        raise ValueError(f"{control.key} range {text!r}: expected LOW < HIGH")
-    return low, high
-
-
 def tuned_bounds(controls, ticked: list[str], ranges: dict) -> tuple:
     """``((name, low, high), ...)`` of the ticked parameters, in the order ticked."""
     by_key = {control.key: control for control in controls}
@@ -83,7 +73,7 @@ def tuned_bounds(controls, ticked: list[str], ranges: dict) -> tuple:
         control = by_key.get(key)
         if control is None or control.type != "Real":
             raise ValueError(f"{key}: only the Real parameters of the package shown are tuned")
-        bounds.append((key, *parse_range(control, ranges.get(key))))
+        bounds.append((key, *range_of(control, ranges.get(key))))
     if not bounds:
         raise ValueError("tick the parameters to tune (the box at the end of each Real parameter's row)")
     return tuple(bounds)
@@ -155,7 +145,9 @@ def result_children(job: TuningJob, applied: bool) -> list:
         return [html.Div(job.outcome["message"], className="failure")]
     where = ("the fields and sliders are set to it and the loop is redrawn at the page's stop time" if applied
              else "not applied: the page shows another package now")
-    return [html.Div(job.outcome["line"], id="tune-line", className="metrics"), html.Div(where, className="timing")]
+    edges = [html.Div(edge, className="failure tune-edge") for edge in job.outcome.get("edges", [])]
+    return [html.Div(job.outcome["line"], id="tune-line", className="metrics"), *edges,
+            html.Div(where, className="timing")]
 
 
 # ---- the callbacks -------------------------------------------------------------------------------

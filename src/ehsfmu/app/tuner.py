@@ -30,12 +30,15 @@ import time
 from dataclasses import asdict, dataclass, field
 
 __all__ = ["DEFAULT_DRAWS", "DEFAULT_TRIALS", "DEFAULT_STOP", "DEFAULT_FRACTION", "TuneRequest", "TuningJob",
-           "run_request"]
+           "run_request", "edges", "EDGE_SHARE"]
 
 #: The page's defaults, small for interactive use: perturbed plants, points evaluated, run length [s].
 DEFAULT_DRAWS, DEFAULT_TRIALS, DEFAULT_STOP = 2, 40, 4.0
 #: Half-width of the draws (as ``ehsfmu tune``'s, a fraction).
 DEFAULT_FRACTION = 0.2
+#: A tuned value within this share of its range from an end (in the optimizer's coordinate: log10 on a
+#: log-scale range) is at the edge of its range: the best may lie beyond it.
+EDGE_SHARE = 0.01
 #: Seconds between two progress events of the child (and at every generation's end).
 PROGRESS_INTERVAL = 0.2
 
@@ -161,11 +164,34 @@ def run_request(request: TuneRequest, emit=None):
         progress.progress_bar, scipy.optimize.differential_evolution = saved
 
 
+def edges(bounds, best: dict) -> list[str]:
+    """One sentence per tuned value at an end of its range (:data:`EDGE_SHARE`), saying which end.
+
+    ``bounds`` are :class:`~ehsfmu.studies.tuning.Bound`; ``best`` the tuned values by name.
+    """
+    import math
+
+    found = []
+    for bound in bounds:
+        value = best.get(bound.name)
+        if value is None:
+            continue
+        low, high = bound.search_range
+        coordinate = math.log10(value) if bound.log and value > 0 else value
+        share = (coordinate - low) / (high - low)
+        end = "bottom" if share <= EDGE_SHARE else "top" if share >= 1.0 - EDGE_SHARE else None
+        if end is not None:
+            found.append(f"{bound.name} = {value:.6g} is at the {end} of its range {bound.low:g}:{bound.high:g}; "
+                         "the best may lie beyond it: widen the range and tune again")
+    return found
+
+
 def summary(result) -> dict:
     """What the page shows of a :class:`~ehsfmu.studies.tuning.TuningResult` (JSON-ready)."""
     return {"line": result.line(), "best": result.best, "feasible": result.feasible, "worst": result.evaluation.worst,
             "trials": result.trials, "cases": [case.name for case in result.cases],
-            "message": "" if result.feasible else result.infeasible_message()}
+            "message": "" if result.feasible else result.infeasible_message(),
+            "edges": edges(result.bounds, result.best)}
 
 
 # ---- the parent's side ----------------------------------------------------------------------------

@@ -64,11 +64,13 @@ def parse_system(text: str) -> tuple[Path, dict]:
 
 
 def compare_systems(ssps, scenario: str | None = None, step: float | None = None, stop: float | None = None,
-                    overrides: dict | None = None, window: float = 2.0, log=None) -> list[ComparisonRow]:
+                    overrides: dict | None = None, window: float = 2.0, log=None,
+                    overrides_of=None) -> list[ComparisonRow]:
     """Co-simulate every package of ``ssps`` and compute its metrics.
 
     An entry of ``ssps`` is a path or ``(path, overrides)``; its overrides apply after
-    the common ``overrides``, and the row's name shows them. Each package is prepared once per
+    the common ``overrides`` (or ``overrides_of(path)``, the common values of that package: a sensor
+    condition's differ by controller), and the row's name shows them. Each package is prepared once per
     process (:func:`ehsfmu.studies.pool.prepared`) and stays so for later comparisons;
     :func:`ehsfmu.studies.pool.release_prepared` frees them.
     """
@@ -81,7 +83,8 @@ def compare_systems(ssps, scenario: str | None = None, step: float | None = None
         controller = _controller_name(ssp)
         try:
             check_package(ssp)
-            result = prepared(ssp, scenario).run(parameters={**(overrides or {}), **own}, step=step, stop=stop)
+            common = overrides_of(Path(ssp)) if overrides_of is not None else overrides
+            result = prepared(ssp, scenario).run(parameters={**(common or {}), **own}, step=step, stop=stop)
         except (CoSimulationError, ParameterError, SspError, ValueError) as error:
             rows.append(ComparisonRow(name, controller, None, " ".join(str(error).split())))
             continue

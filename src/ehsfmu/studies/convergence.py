@@ -22,9 +22,11 @@ from ..cosim.master import CoSimulationError
 from .pool import Failed, prepared, release_prepared, run_tasks
 from .scenarios import scenario_parameters
 
-__all__ = ["DEFAULT_STEPS", "ConvergenceRow", "convergence_study", "convergence_table", "plot_convergence"]
+__all__ = ["DEFAULT_STEPS", "WINDOW", "ConvergenceRow", "convergence_study", "convergence_table", "plot_convergence"]
 
 DEFAULT_STEPS = (1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5, 2.5e-5)
+#: Start of the window the errors are measured in [s].
+WINDOW = 2.0
 
 
 @dataclass(frozen=True)
@@ -65,7 +67,7 @@ def _continuous(chosen, gamma_value, stop, window) -> ConvergenceRow:
 
 
 def convergence_study(ssp, scenario=None, steps=DEFAULT_STEPS, stop: float = 5.0, gammas=(None,),
-                      overrides=None, window: float = 2.0, log=None, workers: int | None = 1) -> list[ConvergenceRow]:
+                      overrides=None, window: float = WINDOW, log=None, workers: int | None = 1) -> list[ConvergenceRow]:
     """Co-simulate for every step (and Γ) and solve the continuous limit; rows in that order.
 
     The runs are independent and go to ``workers`` local processes (:mod:`ehsfmu.studies.pool`).

@@ -45,8 +45,10 @@ from .baselines import tuned_pi
 from .scenarios import scenario_parameters
 
 __all__ = ["write_figures", "write_rate", "fair_packages", "RATE_DRAWS", "figure_jobs", "run_jobs", "Job", "baseline_packages", "hf_packages", "BASELINES",
-           "SIGN_SWITCHING", "EPS_SWEEP", "GAMMA_SWEEP", "COMPENSATED", "CONTINUOUS_MAX_STEP", "HF_VARIANTS"]
+           "SIGN_SWITCHING", "METRICS_WINDOW", "EPS_SWEEP", "GAMMA_SWEEP", "COMPENSATED", "CONTINUOUS_MAX_STEP", "HF_VARIANTS"]
 
+#: Start of the steady window of metrics.md and of the panels "after 2 s" [s].
+METRICS_WINDOW = 2.0
 #: The values of eps of Fig. 7 and of Gamma of Figs. 8-9 (the paper does not give them).
 EPS_SWEEP = (0.05, 0.02, 0.01, 0.005)
 GAMMA_SWEEP = (10.0, 100.0, 1000.0)
@@ -377,16 +379,28 @@ class _Drawing:
             yield name, self.runs[f"{scenario} {kind}, {name}"], f"C{index}"
 
 
+#: The floor of Fig. 2's log axis [N]: an error below it is drawn on it (dotted).
+FIG2_FLOOR = 1e-13
+
+
 def _fig2(d: _Drawing) -> Path:
     plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
     for ax, kind, title in ((axes[0], "co-simulation", d.label_h), (axes[1], "continuous", "continuous")):
+        below = []
         for label, run, colour in d.controllers("fig3", kind):
             if np.all(np.isnan(run["Fhat"])):
                 continue
             observer = {"HOSMC": "HO", "PIOBC": "PIO"}[label]
-            ax.semilogy(run["time"], np.maximum(np.abs(run["F"] - run["Fhat"]), 1e-13), color=colour,
-                        label=f"{observer} ({label})")
+            error = np.abs(run["F"] - run["Fhat"])
+            ax.semilogy(run["time"], np.maximum(error, FIG2_FLOOR), color=colour, label=f"{observer} ({label})")
+            if np.nanmax(error) <= FIG2_FLOOR:
+                peak = np.nanmax(error)
+                below.append(f"{observer}'s |F - F̂| is " + ("exactly 0" if peak == 0 else f"at most {peak:.2g} N"))
+        ax.axhline(FIG2_FLOOR, color="k", ls=":", lw=0.8)
+        if below:  # a flat line at the floor is not a measured error: say so
+            ax.text(0.5, 0.08, f"on the plot's floor ({FIG2_FLOOR:g} N) throughout: " + "; ".join(below),
+                    transform=ax.transAxes, ha="center", fontsize=9)
         _plain_log_labels(ax)
         ax.set(xlabel="t [s]", title=title)
         ax.legend()
@@ -437,11 +451,25 @@ def _fig4(d: _Drawing) -> Path:
     axes[1].set(ylabel="e [N]", title=f"after 2 s, {d.label_h}")
     axes[1].set_yscale("symlog", linthresh=1.0)
     _plain_log_labels(axes[1])
+    _sparse_symlog_ticks(axes[1], 1.0)
     axes[2].set(ylabel="e [N]", title="after 2 s, continuous", xlabel="t [s]")
     axes[2].set_yscale("symlog", linthresh=1e-6)
     _plain_log_labels(axes[2])
+    _sparse_symlog_ticks(axes[2], 1e-6)
     axes[0].legend(fontsize=8)
     return d.save(fig, "fig4_tracking_error.png", _Margins(right=0.308, row_gap=0.596))
+
+
+def _sparse_symlog_ticks(ax, linthresh: float, most: int = 4) -> None:
+    """At most ``most`` labelled decades either side of 0 on a symlog axis (every decade is too crowded)."""
+    from matplotlib.ticker import FixedLocator
+
+    top = max(abs(limit) for limit in ax.get_ylim())
+    first, last = round(np.log10(linthresh)), int(np.ceil(np.log10(max(top, linthresh))))
+    stride = max(1, int(np.ceil((last - first + 1) / most)))
+    decades = [10.0 ** k for k in range(last, first - 1, -stride)]
+    ax.yaxis.set_major_locator(FixedLocator(sorted([-v for v in decades] + [0.0] + decades)))
+    ax.yaxis.set_minor_locator(FixedLocator([]))
 
 
 def _fig5(d: _Drawing) -> Path:
@@ -556,6 +584,11 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
             written += write()
         except (ValueError, RuntimeError) as error:
             failures.append((name, f"{type(error).__name__}: {' '.join(str(error).split())}"))
+    missing = _failed_rows(runs, jobs)
+    if missing and (outdir / "metrics.md") in written:
+        first = next(iter(missing))
+        failures.append((f"{len(missing)} row{'s' if len(missing) > 1 else ''} of metrics.md ({', '.join(missing)})",
+                         f"{first}: {missing[first]}"))
     return written
 
 
@@ -563,6 +596,15 @@ def _write_tables(written, outdir, ssp, step, stop, runs, jobs, workers, log) ->
     written += _write_table(outdir, step, stop, runs, jobs)
     written += write_rate(outdir, ssp, workers, log, stop)
     return written
+
+
+def _failed_rows(runs, jobs) -> dict[str, str]:
+    """The rows of metrics.md whose run failed, and where (``failed at t = 1.702 s: ...``), by name.
+
+    The realistic actuator's rows are expected to fail for some controllers (the figure says so): not these.
+    """
+    return {name: f"failed at t = {runs[name]['failure_time']:g} s: {' '.join(runs[name]['failure'].split())}"
+            for name, job in jobs.items() if job.in_table and "failure" in runs[name] and "HF plant" not in name}
 
 
 def _write_table(outdir, step, stop, runs, jobs) -> list[Path]:
@@ -574,8 +616,10 @@ def _write_table(outdir, step, stop, runs, jobs) -> list[Path]:
               "untuned; tuned PI: its gains tuned by ehsfmu tune at this step over the default cases, the fair "
               "baseline; sampled-data HOSMC: design 1); rows marked compensated use HOSMC's "
               "sampling_compensation.\n\n")
+    left_out = [f"- {name}: {reason}" for name, reason in _failed_rows(runs, jobs).items()]
+    note = ("\nNot in the table, their runs failed at this step:\n\n" + "\n".join(left_out) + "\n") if left_out else ""
     table.write_text(header + markdown_table({name: _metrics(runs[name]) for name, job in jobs.items()
-                                              if job.in_table and "failure" not in runs[name]}))
+                                              if job.in_table and "failure" not in runs[name]}) + note)
     return [table]
 
 
@@ -631,7 +675,7 @@ def _realistic_actuator(d: _Drawing) -> Path:
         run = d.runs[f"fig3 co-simulation, HF plant, {name}"]
         drawn[name] = (run, f"{name}, HF plant: failed at t = {run['failure_time']:.3g} s" if "failure" in run
                        else f"{name}, HF plant")
-    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    fig, axes = plt.subplots(4, 1, figsize=(11, 11), sharex=True, gridspec_kw={"height_ratios": [3, 3, 3, 1.4]})
     for index, name in enumerate(names):
         hf, label = drawn[name]
         colour = f"C{index}"
@@ -641,19 +685,24 @@ def _realistic_actuator(d: _Drawing) -> Path:
             paper = d.runs["fig3 co-simulation" + ("" if name == "HOSMC" else f", {name}")]
             axes[1].plot(paper["time"], paper["r"] - paper["F"], color=colour, lw=0.8, ls=":",
                          label=f"{name}, paper's plant")
-        # the baselines behind, faint: the reconstructed PIOBC switches between the limits and would hide the rest
-        behind = name in BASELINES
-        axes[2].plot(hf["time"], hf["Vin"], color=colour, lw=0.6 if behind else 1, alpha=0.35 if behind else 1,
-                     zorder=1 if behind else 3, label=name)
+        # the reconstructed PIOBC switches between the limits: a band that would hide the others, so its own panel
+        axes[3 if name == "PIOBC" else 2].plot(hf["time"], hf["Vin"], color=colour, lw=0.6 if name == "PIOBC" else 1,
+                                               label=name)
     reference = drawn["HOSMC"][0]
     axes[0].plot(reference["time"], reference["r"], "k--", lw=1, label="reference")
     axes[0].set(ylabel="F [N]", title=f"fig3 scenario on the higher-fidelity plant (EHSPlantHF), {d.label_h}",
                 ylim=(0.0, 1.25 * float(np.max(reference["r"]))))
     axes[1].set(ylabel="e = r - F [N]", ylim=(-150, 150))
-    axes[2].set(ylabel="Vin [V]", xlabel="t [s]", ylim=(-30, 30))
-    for ax in axes:
-        ax.legend(fontsize=7, loc="upper right")
-    return d.save(fig, "realistic_actuator.png", _Margins(right=0.150, row_gap=0.289))
+    axes[2].set(ylabel="Vin [V]", ylim=(-12, 12))
+    axes[2].set_title("valve voltage; the limit ±10 V dotted", fontsize=9)
+    axes[3].set(ylabel="Vin [V]", xlabel="t [s]", ylim=(-12, 12))
+    axes[3].set_title("PIOBC's valve voltage (its own panel: it switches between the limits)", fontsize=9)
+    for ax in axes[2:]:
+        for level in (-10.0, 10.0):
+            ax.axhline(level, color="k", ls=":", lw=0.8)
+    for ax in axes:  # beside the axes, not on the curves
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    return d.save(fig, "realistic_actuator.png", _Margins(right=2.05, row_gap=0.45))
 
 
 def _pair(d: _Drawing, suffix: str):

@@ -1,0 +1,64 @@
+"""The page in the first hour: its default tuning ranges hold the tuned values, a result at the edge of its range
+says so, and what it says of ``ehsfmu simulate``'s limit is what simulate does."""
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("dash", reason="the tuning page needs the [app] extra (dash)")
+
+
+def _texts(component) -> list[str]:
+    if isinstance(component, str):
+        return [component]
+    if isinstance(component, (list, tuple)):
+        return [text for child in component for text in _texts(child)]
+    children = getattr(component, "children", None)
+    return _texts(children) if children is not None else []
+
+
+@pytest.mark.fmu
+def test_the_default_tuning_ranges_of_the_pi_hold_every_tuned_gain(native_ssp):
+    from ehsfmu.app.page import package_controls, slider_range, tune_range
+    from ehsfmu.studies.baselines import TUNED_PI
+
+    controls = {c.key: c for c in package_controls(str(native_ssp.with_name("EHSForceControl_PI.ssp")), None)}
+    for key in ("controller.Kp", "controller.Ki"):
+        low, high = tune_range(controls[key])
+        tuned = [values[key] for by_step in TUNED_PI.values() for values in by_step.values()]
+        assert low <= min(tuned) / 2 and max(tuned) * 2 <= high, (key, low, high, tuned)
+        controls[key].parse(low), controls[key].parse(high)  # both ends allowed values
+    # a parameter never tuned keeps its slider's span: a decade either side of its value
+    eps = {c.key: c for c in package_controls(str(native_ssp), None)}["controller.eps"]
+    assert tune_range(eps) == pytest.approx(tuple(10.0 ** v for v in slider_range(eps)))
+
+
+def test_a_tuned_value_at_an_end_of_its_range_is_named_with_the_end():
+    from ehsfmu.app.tuner import edges
+    from ehsfmu.studies.tuning import Bound
+
+    ki, kp = Bound("controller.Ki", 0.0671, 6.71), Bound("controller.Kp", 0.1, 1.0)
+    assert edges([ki, kp], {"controller.Ki": 6.70, "controller.Kp": 0.5}) == [
+        "controller.Ki = 6.7 is at the top of its range 0.0671:6.71; the best may lie beyond it: widen the range "
+        "and tune again"]
+    assert edges([kp], {"controller.Kp": 0.1005})[0].startswith("controller.Kp = 0.1005 is at the bottom")
+    assert edges([ki, kp], {"controller.Ki": 1.0, "controller.Kp": 0.5}) == []
+
+
+def test_the_result_shown_names_a_value_at_the_edge(monkeypatch):
+    from types import SimpleNamespace
+
+    from ehsfmu.app.tune_action import result_children
+
+    job = SimpleNamespace(error=None, outcome={"feasible": True, "line": "best: --set controller.Ki=5.28 (...)",
+                                               "edges": ["controller.Ki = 5.28 is at the top of its range 0.5:5.3"]})
+    texts = _texts(result_children(job, applied=True))
+    assert texts[0].startswith("best: ") and texts[1] == "controller.Ki = 5.28 is at the top of its range 0.5:5.3"
+
+
+def test_the_page_states_the_step_limit_of_simulate_as_it_is():
+    from ehsfmu.app.page import parse_grid
+    from ehsfmu.cosim.master import MAX_STEPS
+
+    step, stop, refusals = parse_grid("1e-6", "3000")
+    assert stop is None and "no such limit" not in refusals["stop"]
+    assert f"ehsfmu simulate runs up to {MAX_STEPS:.0e}" in refusals["stop"]

@@ -1,0 +1,152 @@
+"""The first hour on the command line: every mistake the arguments show is one line and exit status 2, before
+any run, with the nearest valid value where there is one; figures and tune say what they leave out."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+
+def _cli(*args, timeout=600, cwd=None):
+    return subprocess.run([sys.executable, "-m", "ehsfmu.cli", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, cwd=cwd)
+
+
+def _usage_line(run, command):
+    assert run.returncode == 2, run.stdout + run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in run.stderr, run.stderr
+    assert lines[0].startswith(f"ehsfmu {command}: error: "), lines[0]
+    return lines[0]
+
+
+def _sibling(native_ssp, suffix):
+    return native_ssp.with_name(f"EHSForceControl{suffix}.ssp")
+
+
+# --- simulate and app ---------------------------------------------------------------------------
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("given,expected", [
+    (("--step", 3e-4, "--stop", 1), ["--step 0.0003", "not a whole number of steps", "e.g. 0.00025 or 0.00032",
+                                     "--stop 0.9999"]),
+    (("--output-interval", 1.5e-4, "--stop", 1), ["--output-interval 0.00015 is not a whole multiple of the step",
+                                                  "e.g. 0.0001 or 0.0002"]),
+    (("--scenario", "fig33", "--stop", 1), ["--scenario fig33", "fig3, fig6, saturated, uncertain"]),
+    (("--set", "controller.foo=1", "--stop", 1), ["--set controller.foo", "no parameter or input 'foo'"]),
+    (("--step", 1e-9, "--stop", 10), ["1e+10 steps", "at most 1e+09", "a step of at least 1e-08 s"]),
+])
+def test_simulate_usage_mistakes_exit_2_before_the_run(native_ssp, tmp_path, given, expected):
+    out = tmp_path / "run.csv"
+    line = _usage_line(_cli("simulate", native_ssp, *given, "--output", out), "simulate")
+    for text in expected:
+        assert text in line, line
+    assert not out.exists()
+
+
+@pytest.mark.fmu
+def test_app_port_outside_the_range_is_a_usage_error(native_ssp):
+    assert "--port 0: allowed range 1 ... 65535" in _usage_line(_cli("app", native_ssp, "--port", 0), "app")
+
+
+# --- tune ----------------------------------------------------------------------------------------
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("suffix,param,expected", [
+    ("_PI", "controller.Kp=-1:3", "controller.Kp = '-1.0' is out of range: allowed >= 0"),
+    ("_PI", "controller.Kp=-3:-1", "controller.Kp = '-3.0' is out of range: allowed >= 0"),
+    ("", "controller.eps=-0.01:0.05", "controller.eps = '-0.01' is out of range: allowed > 0"),
+    ("_Sampled", "controller.sampled_bandwidth=0.1:2", "controller.sampled_bandwidth = '2.0' is out of range: "
+                                                       "allowed > 0 and <= 1"),
+])
+def test_tune_ranges_are_checked_against_the_declared_range_before_any_run(native_ssp, suffix, param, expected):
+    run = _cli("tune", _sibling(native_ssp, suffix), "--param", param, "--step", 1e-3, "--draws", 2,
+               "--trials", 30)
+    line = _usage_line(run, "tune")
+    assert expected in line, line
+    assert "trials" not in run.stdout
+
+
+@pytest.mark.fmu
+def test_tune_step_that_does_not_divide_the_run_is_a_usage_error(native_ssp):
+    line = _usage_line(_cli("tune", _sibling(native_ssp, "_PI"), "--param", "controller.Kp=0.1:1", "--step", 3e-4,
+                            "--no-hf", "--draws", 1), "tune")
+    assert "--step 0.0003" in line and "e.g. 0.00025 or 0.00032" in line
+
+
+@pytest.mark.fmu
+def test_tune_says_when_a_tuned_value_is_at_the_edge_of_its_range(native_ssp):
+    # the tuned Ki is 46-95: a range far below it ends pinned at its top
+    run = _cli("tune", _sibling(native_ssp, "_PI"), "--param", "controller.Ki=0.5:2", "--set", "controller.Kp=0.4",
+               "--step", 1e-3, "--stop", 3, "--no-hf", "--draws", 0, "--trials", 30, "--workers", 1)
+    assert run.returncode == 0, run.stderr
+    warnings = [line for line in run.stderr.splitlines() if line.startswith("ehsfmu tune: warning: ")]
+    assert len(warnings) == 1, run.stderr
+    assert "controller.Ki = " in warnings[0] and "at the top of its range 0.5:2" in warnings[0]
+    assert run.stdout.strip().splitlines()[-1].startswith("best: ")
+
+
+# --- convergence, robustness ---------------------------------------------------------------------
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("given,expected", [
+    (("--steps", 3e-4, "--stop", 1), "--stop 1: the errors are measured after 2 s"),
+    (("--steps", 3e-4, "--stop", 4.1), "e.g. 0.00025 or 0.0004"),
+    (("--scenario", "fig33"), "--scenario fig33"),
+])
+def test_convergence_usage_mistakes_exit_2_before_the_run(native_ssp, tmp_path, given, expected):
+    line = _usage_line(_cli("convergence", native_ssp, *given, "--outdir", tmp_path), "convergence")
+    assert expected in line, line
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("given,expected", [
+    (("--perturb", 150), "--perturb 150: allowed range 0 < P < 100"),
+    (("--draws", 0), "--draws 0: allowed range >= 1"),
+    (("--step", 3e-4), "e.g. 0.00025 or 0.00032"),
+])
+def test_robustness_usage_mistakes_exit_2_and_write_nothing(tmp_path, given, expected):
+    line = _usage_line(_cli("robustness", *given, cwd=tmp_path), "robustness")
+    assert expected in line, line
+    assert not (tmp_path / "robustness").exists()
+
+
+# --- figures -------------------------------------------------------------------------------------
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("given,expected", [
+    (("--stop", 1), "--stop 1: the metrics and the error panels after 2 s need a stop after it"),
+    (("--step", 3e-4), "e.g. 0.00025 or 0.00032"),
+    (("--stop", 4.0011), "the rate study's step 0.0002 s does not divide it"),
+])
+def test_figures_usage_mistakes_exit_2_before_any_run(native_ssp, tmp_path, given, expected):
+    run = _cli("figures", "--ssp", native_ssp, *given, "--outdir", tmp_path / "out", "--workers", 1)
+    line = _usage_line(run, "figures")
+    assert expected in line, line
+    assert not (tmp_path / "out").exists()
+
+
+# --- the plot of simulate ------------------------------------------------------------------------
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("limited", [False, True])
+def test_the_plot_has_an_error_panel_after_the_window_and_says_whether_the_output_is_limited(
+        native_ssp, tmp_path, monkeypatch, limited):
+    from ehsfmu import cli
+
+    titles, drawn = [], []
+    import matplotlib.axes
+
+    shown = matplotlib.axes.Axes.set_title
+    monkeypatch.setattr(matplotlib.axes.Axes, "set_title",
+                        lambda self, text, *a, **k: (titles.append(text), shown(self, text, *a, **k))[1])
+    horizontal = matplotlib.axes.Axes.axhline
+    monkeypatch.setattr(matplotlib.axes.Axes, "axhline",
+                        lambda self, y=0, *a, **k: (drawn.append(y), horizontal(self, y, *a, **k))[1])
+    extra = ["--set", "controller.saturate_output=true"] if limited else []
+    assert cli.main(["simulate", str(native_ssp), "--stop", "3", *extra, "--plot", str(tmp_path / "p.png")]) == 0
+    assert (tmp_path / "p.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(drawn) == [-10.0, 10.0]
+    assert titles == ["controller output limited to ±10 V (dotted)" if limited else
+                      "controller output not limited (saturate_output false); dotted: a real valve's ±10 V"]
