@@ -150,3 +150,78 @@ def test_the_plot_has_an_error_panel_after_the_window_and_says_whether_the_outpu
     assert sorted(drawn) == [-10.0, 10.0]
     assert titles == ["controller output limited to ±10 V (dotted)" if limited else
                       "controller output not limited (saturate_output false); dotted: a real valve's ±10 V"]
+
+
+# --- --sensor NAME --------------------------------------------------------------------------------
+
+def _without_sensor(root, built, tmp_path):
+    """The paper's native package as it was before the sensor: plant.F straight into controller.F_meas."""
+    import shutil
+    import xml.etree.ElementTree as ET
+
+    from ehsfmu.cosim.ssp import pack_ssp
+
+    ssd = ET.parse(root / "ssp" / "EHSForceControl.ssd")
+    namespace = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    elements = ssd.getroot().find("ssd:System/ssd:Elements", namespace)
+    elements.remove(next(c for c in elements if c.get("name") == "sensor"))
+    connections = ssd.getroot().find("ssd:System/ssd:Connections", namespace)
+    for connection in list(connections):
+        if connection.get("endElement") == "sensor":
+            connection.set("endElement", "controller")
+            connection.set("endConnector", "F_meas")
+        elif connection.get("startElement") == "sensor":
+            connections.remove(connection)
+    folder = tmp_path / "nosensor"
+    folder.mkdir()
+    for scenario in ("fig3", "fig6", "uncertain", "saturated"):
+        shutil.copytree(root / "ssp" / scenario, folder / scenario)
+    ssd.write(folder / "EHSForceControl.ssd", xml_declaration=True, encoding="UTF-8")
+    return pack_ssp(folder / "EHSForceControl.ssd", built / "fmus" / "native", tmp_path / "EHSForceControl.ssp")
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("command", ["simulate", "compare", "sweep", "convergence", "tune"])
+def test_an_unknown_sensor_condition_is_refused_listing_the_known_ones(native_ssp, tmp_path, command):
+    extra = {"sweep": ("--grid", "controller.eps=0.01", "--output", tmp_path / "x.csv"),
+             "convergence": ("--outdir", tmp_path), "tune": ("--param", "controller.eps=0.005:0.02", "--no-hf")}
+    line = _usage_line(_cli(command, native_ssp, "--sensor", "strain-gauge", *extra.get(command, ())), command)
+    assert "--sensor strain-gauge: unknown condition; known are ideal, loadcell, noisy, very-noisy, adc16, " \
+           "delay1, delayed, rig" in line, line
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("command", ["simulate", "tune"])
+def test_a_sensor_condition_on_a_package_without_a_sensor_is_refused(root, built, tmp_path, command):
+    package = _without_sensor(root, built, tmp_path)
+    assert _cli("simulate", package, "--stop", 0.01).returncode == 0  # the package itself runs
+    extra = ("--param", "controller.eps=0.005:0.02", "--no-hf") if command == "tune" else ()
+    line = _usage_line(_cli(command, package, "--sensor", "noisy", *extra), command)
+    assert "--sensor noisy" in line and "no sensor component" in line, line
+
+
+@pytest.mark.fmu
+def test_a_sensor_condition_sets_the_sensor_and_tells_the_design_and_set_wins(native_ssp, tmp_path):
+    import csv
+
+    out = tmp_path / "s.csv"
+    run = _cli("sweep", native_ssp.with_name("EHSForceControl_Sampled.ssp"), "--sensor", "rig", "--step", 1e-3,
+               "--stop", 3, "--set", "controller.sensor_noise=0.2", "--grid", "sensor.seed=1,2", "--workers", 1,
+               "--output", out)
+    assert run.returncode == 0, run.stderr
+    rows = list(csv.DictReader(out.open()))
+    assert [r["sensor.seed"] for r in rows] == ["1", "2"]
+    for row in rows:
+        assert float(row["sensor.noise_std"]) == 0.5 and float(row["sensor.resolution"]) == 40000 / 2 ** 16
+        assert int(row["sensor.delay_samples"]) == 1 and int(row["controller.measurement_delay"]) == 1
+        assert float(row["controller.sensor_noise"]) == 0.2  # --set wins over the condition's told σ
+    assert rows[0]["max_error"] != rows[1]["max_error"]  # two noise seeds: two runs
+
+
+@pytest.mark.fmu
+def test_simulate_under_a_sensor_condition_differs_from_the_ideal_one_which_is_the_default(native_ssp):
+    pi = native_ssp.with_name("EHSForceControl_PI.ssp")
+    ideal, noisy = (_cli("simulate", pi, "--step", 1e-3, "--stop", 3, *sensor) for sensor in ((), ("--sensor", "noisy")))
+    assert ideal.returncode == 0 and noisy.returncode == 0, ideal.stderr + noisy.stderr
+    assert _cli("simulate", pi, "--step", 1e-3, "--stop", 3, "--sensor", "ideal").stdout == ideal.stdout
+    assert noisy.stdout != ideal.stdout
