@@ -62,3 +62,18 @@ def test_the_page_states_the_step_limit_of_simulate_as_it_is():
     step, stop, refusals = parse_grid("1e-6", "3000")
     assert stop is None and "no such limit" not in refusals["stop"]
     assert f"ehsfmu simulate runs up to {MAX_STEPS:.0e}" in refusals["stop"]
+
+
+@pytest.mark.fmu
+def test_the_tuning_page_doc_states_the_default_ranges_and_tunes_default_draws(root, native_ssp):
+    from ehsfmu.app.page import package_controls, tune_range
+    from ehsfmu.studies.baselines import TUNED_PI
+    from ehsfmu.studies.tuning import DEFAULT_DRAWS, DEFAULT_TRIALS
+
+    page = " ".join((root / "docs" / "tuning-page.md").read_text().split())
+    assert f"against `ehsfmu tune`'s {DEFAULT_DRAWS} draws, 10 s and {DEFAULT_TRIALS} trials" in page
+    ki = {c.key: c for c in package_controls(str(native_ssp.with_name("EHSForceControl_PI.ssp")), None)}["controller.Ki"]
+    low, high = tune_range(ki)
+    tuned = [values["controller.Ki"] for by_step in TUNED_PI.values() for values in by_step.values()]
+    assert f"the PI's `Ki` range is {low:.3g}-{high:.3g} V/(N s)" in page
+    assert f"around its classical-rule {ki.value:g}" in page and f"the tuned {min(tuned):.2g}-{max(tuned):.2g}" in page
