@@ -49,6 +49,7 @@ PARAMETERS = {
     "EHSPlant": {"saturate_valve": True, "Vmax": 0.1},
     "DisturbanceSource": {"d1_amplitude": 1e3, "omega": 600.0},
     "EHSPlantHF": {"valve_dynamics": False},
+    "LoadCell": {"noise_std": 0.5, "seed": 9, "delay_samples": 3, "resolution": 0.25, "filter_cutoff": 200.0},
 }
 
 
@@ -108,7 +109,8 @@ def input_signals(name: str):
     shapes = {"F_meas": 1500 * np.sin(w * t + 0.2), "F_ref": 1500 * np.sin(w * t),
               "dF_ref": 1500 * w * np.cos(w * t), "d2F_ref": -1500 * w ** 2 * np.sin(w * t),
               "d3F_ref": -1500 * w ** 3 * np.cos(w * t), "Vin": 0.3 * np.sin(2 * math.pi * 30.0 * t),
-              "d1": 1e4 * np.cos(2 * math.pi * 10.0 * t), "d2": 1e3 * np.cos(2 * math.pi * 10.0 * t)}
+              "d1": 1e4 * np.cos(2 * math.pi * 10.0 * t), "d2": 1e3 * np.cos(2 * math.pi * 10.0 * t),
+              "F": 1500 * np.sin(w * t + 0.1)}
     signals = np.zeros(len(t), dtype=[("time", np.float64)] + [(n, np.float64) for n in inputs])
     signals["time"] = t
     for n in inputs:

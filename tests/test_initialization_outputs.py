@@ -3,7 +3,7 @@
 FMI lets an importer read the calculated outputs (the ``InitialUnknowns``) between
 enterInitializationMode and exitInitializationMode, and importers that initialize a system
 do so: they set every FMU's inputs from the outputs read there, then let all FMUs leave
-initialization. Here each of the 21 FMUs (7 models, the pythonfmu edition and the native FMI
+initialization. Here each of the 24 FMUs (8 models, the pythonfmu edition and the native FMI
 2.0 and 3.0 editions) is driven through fmpy: parameters and inputs set to values that are
 not their defaults, every output read in initialization mode, then again after
 exitInitializationMode; the two must be the same doubles. And a host of its own that runs

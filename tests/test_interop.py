@@ -41,8 +41,9 @@ def test_every_ssd_and_ssv_validates_against_the_ssp_1_0_schemas(root):
     ssd_schema = _schema("SystemStructureDescription.xsd")
     ssv_schema = _schema("SystemStructureParameterValues.xsd")
     documents = sorted((root / "ssp").glob("*.ssd")) + sorted((root / "ssp").glob("*/*.ssv"))
-    # eight SSDs; per scenario seven sets, the two HF controller sets and the two sampled-data sets
-    assert len(documents) == 8 + 4 * 11
+    # eight SSDs; per scenario eight sets (the sensor's included), the two HF controller sets and the two
+    # sampled-data sets
+    assert len(documents) == 8 + 4 * 12
     for path in documents:
         schema = ssd_schema if path.suffix == ".ssd" else ssv_schema
         document = etree.parse(str(path))
@@ -94,6 +95,7 @@ STATE_CASES = {
     "PIController": ({"F_ref": 1200.0}, ["Vin", "e", "integral"]),
     "ForceReference": ({}, ["F_ref", "dF_ref"]),
     "DisturbanceSource": ({}, ["d1", "d2"]),
+    "LoadCell": ({"F": 0.0}, ["F_meas", "noise"]),
 }
 
 
@@ -111,6 +113,8 @@ def test_get_and_set_fmu_state_rolls_back_every_internal_state(built, name):
             values = dict(inputs)
             if "F_ref" in inputs and name != "ForceReference":
                 values["F_meas"] = 5.0 * k
+            if name == "LoadCell":
+                values["F"] = 5.0 * k
             fmu.setReal([refs[n] for n in values], list(values.values()))
             fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
             rows.append(fmu.getReal([refs[n] for n in outputs]))
@@ -135,8 +139,8 @@ def test_get_and_set_fmu_state_rolls_back_every_internal_state(built, name):
 #: h = 2.5e-5 s; ten times that, as rounding differs with the run's length); it differs from the default
 #: Gauss-Seidel run by LIBCOSIM_GAUSS_SEIDEL of the RMS of F, by LIBCOSIM_GAUSS_SEIDEL_LARGEST N at most (HOSMC).
 LIBCOSIM_JACOBI_BOUND = {"EHSForceControl": 1e-13, "EHSForceControl_PI": 1e-14, "EHSForceControl_PIOBC": 1e-10}
-LIBCOSIM_GAUSS_SEIDEL = "2.2e-4"
-LIBCOSIM_GAUSS_SEIDEL_LARGEST = "1.04"
+LIBCOSIM_GAUSS_SEIDEL = "4.4e-4"
+LIBCOSIM_GAUSS_SEIDEL_LARGEST = "2.06"
 DOCS_HORIZON = 5.0
 
 
@@ -164,7 +168,7 @@ def _check_against_the_docs(difference, force, stated: str, stop: float, force_o
 @needs_libcosim
 @pytest.mark.parametrize("stem", PACKAGES)
 def test_libcosim_runs_every_package_and_matches_the_jacobi_master(built, stem):
-    """To rounding (docs: 1.1e-14, 9.2e-16, 1.7e-11 of the RMS of F), and 2.2e-4 from Gauss-Seidel.
+    """To rounding (docs: 9.0e-15, 9.4e-16, PIOBC_DOC of the RMS of F), and 4.4e-4 from Gauss-Seidel.
 
     Both engines step the same FMUs with the same Jacobi scheme, and both initialize with FMI's
     ordinary sequence, the outputs read in initialization mode: what is left comes from libcosim's
@@ -173,10 +177,11 @@ def test_libcosim_runs_every_package_and_matches_the_jacobi_master(built, stem):
     plant with Vin = 0 and differed by 7.4e-5 of the RMS, 0.44 N at most.)
     """
     package = built / "ssp" / f"{stem}.ssp"
-    # Jacobi adds a step of delay in the loop; PIOBC diverges with it at the packages' 1e-4 s. The
-    # pythonfmu FMUs step in Python (~50 us a step in each engine): 1e4 steps of each at the reduced size.
-    step = 2.5e-5 if stem == "EHSForceControl_PIOBC" else None
-    stop = sized(0.25 if stem == "EHSForceControl_PIOBC" else 1.0, DOCS_HORIZON)
+    # Jacobi adds a step of delay at each of the loop's connections; PIOBC diverges with them at the packages'
+    # 1e-4 s (and, with the sensor's, at 2.5e-5 s). The pythonfmu FMUs step in Python (~50 us a step in each
+    # engine): 1e4 steps of each at the reduced size.
+    step = 1.25e-5 if stem == "EHSForceControl_PIOBC" else None
+    stop = sized(0.125 if stem == "EHSForceControl_PIOBC" else 1.0, DOCS_HORIZON)
     ours = simulate_ssp(package, "fig3", stop=stop, step=step, algorithm="jacobi")
     theirs = simulate_ssp_libcosim(package, "fig3", stop=stop, step=step)
     assert theirs.dtype.names == ours.dtype.names
@@ -191,7 +196,7 @@ def test_libcosim_runs_every_package_and_matches_the_jacobi_master(built, stem):
         gauss_seidel = simulate_ssp(package, "fig3", stop=stop)["plant.F"][1:]
         _check_against_the_docs(gauss_seidel - reference, gauss_seidel, LIBCOSIM_GAUSS_SEIDEL, stop,
                                 lambda: simulate_ssp(native, "fig3", stop=DOCS_HORIZON)["plant.F"][1:])
-        low, high = printed_interval(LIBCOSIM_GAUSS_SEIDEL_LARGEST)  # at t = 0.153 s, inside every run here
+        low, high = printed_interval(LIBCOSIM_GAUSS_SEIDEL_LARGEST)  # at t = 0.1532 s, inside every run here
         assert low <= np.abs(gauss_seidel - reference).max() < high
     # libcosim's times are ours to an ulp: the reference to two ulps (4.2e-16 relative at most, measured)
     np.testing.assert_allclose(theirs["reference.F_ref"][1:], ours["reference.F_ref"][1:], rtol=4.5e-16, atol=0)

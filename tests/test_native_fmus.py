@@ -63,7 +63,11 @@ FMI2_CS_FUNCTIONS = {
 INPUTS = {"EHSPlant": {"Vin": 1.5, "d1": 5.0, "d2": 50.0}, "EHSPlantHF": {"Vin": 1.5, "d1": 5.0, "d2": 50.0},
           "HOSMCController": {"F_meas": 900.0, "F_ref": 1200.0, "dF_ref": 400.0, "d3F_ref": -1600.0},
           "PIOBCController": {"F_meas": 0.0, "F_ref": 10.0, "dF_ref": 0.0},
-          "PIController": {"F_meas": 900.0, "F_ref": 1200.0}, "ForceReference": {}, "DisturbanceSource": {}}
+          "PIController": {"F_meas": 900.0, "F_ref": 1200.0}, "ForceReference": {}, "DisturbanceSource": {},
+          "LoadCell": {"F": 1200.0}}
+#: Parameters of the state test below where the defaults would leave a state out (the sensor's noise
+#: counter, filter and delay line).
+STATE_PARAMETERS = {"LoadCell": {"noise_std": 0.5, "seed": 5, "filter_cutoff": 100.0, "delay_samples": 4}}
 #: Length of the FMU-level runs: PIOBC on its own, without the plant that damps it, diverges
 #: (its voltage reaches the chamber singularity of its plant model after some 40 ms).
 STOP = {"PIOBCController": 0.03}
@@ -134,7 +138,7 @@ class _Fmu:
         inputs = INPUTS[self.description.coSimulation.modelIdentifier]
         for k in range(first, first + count):
             if inputs:
-                self.set(**{n: v + (0.5 * k if n == "F_meas" else 0.0) for n, v in inputs.items()})
+                self.set(**{n: v + (0.5 * k if n in ("F_meas", "F") else 0.0) for n, v in inputs.items()})
             self.fmu.doStep(k * h, h)
             rows.append(self.get())
         return rows
@@ -290,7 +294,8 @@ def test_libcosim_runs_the_native_fig3_package_and_matches_the_jacobi_master(bui
 
 @pytest.mark.parametrize("name", NAMES)
 def test_a_serialized_state_restores_another_instance_bit_identically(built, name):
-    first = _Fmu(_fmu(built, name))
+    parameters = STATE_PARAMETERS.get(name, {})
+    first = _Fmu(_fmu(built, name), **parameters)
     first.steps(0, 40)
     state = first.fmu.getFMUstate()
     serialized = first.fmu.serializeFMUstate(state)
@@ -298,7 +303,7 @@ def test_a_serialized_state_restores_another_instance_bit_identically(built, nam
     at_state = first.get()
     later = first.steps(40, 30)
 
-    second = _Fmu(_fmu(built, name))  # a fresh instance, at t = 0
+    second = _Fmu(_fmu(built, name), **parameters)  # a fresh instance, at t = 0
     second.steps(0, 3)
     restored = second.fmu.deSerializeFMUstate(serialized)
     second.fmu.setFMUstate(restored)
@@ -533,7 +538,7 @@ def test_a_c_host_without_python_reproduces_the_masters_fig3_run_bit_identically
     env = _without_python_environment()
     assert not any(k.startswith("PYTHON") for k in env)
     runs = _replay_in_the_c_host(hosts["host"], package, "fig3", result, tmp_path, env)
-    assert set(runs) == {"reference", "controller", "plant", "disturbance"}
+    assert set(runs) == {"reference", "controller", "plant", "sensor", "disturbance"}
     for component, (run, got, expected) in runs.items():
         assert run.returncode == 0, (component, run.stderr)
         assert got.shape == expected.shape == (5001, expected.shape[1]), component
@@ -567,7 +572,7 @@ def test_bad_calls_from_a_c_host_get_fmi2error_with_a_message_and_never_crash(un
 def sanitized(tmp_path_factory):
     """Every native FMU built with AddressSanitizer and UndefinedBehaviorSanitizer: {name: fmu}."""
     folder = tmp_path_factory.mktemp("native_asan")
-    fmus = build_native_editions({2: folder}, SANITIZE, (HOST,))  # each C file compiled once, for all seven
+    fmus = build_native_editions({2: folder}, SANITIZE, (HOST,))  # each C file compiled once, for all of them
     return {fmu.stem: fmu for fmu in fmus}
 
 

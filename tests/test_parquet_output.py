@@ -76,14 +76,14 @@ def _assert_rows_up_to_the_end(path, stderr):
 
 
 def test_an_fmu_failing_midway_leaves_a_readable_parquet_file_with_the_rows_before_it(native_ssp, tmp_path):
-    """The reconstructed PIOBC under Jacobi fails at 0.8504 s (tests/test_stepper.py)."""
+    """The reconstructed PIOBC under Jacobi fails at 0.2205 s (tests/test_stepper.py)."""
     output = tmp_path / "failed.parquet"
     run = _cli("simulate", native_ssp.with_name("EHSForceControl_PIOBC.ssp"), "--scenario", "fig3",
                "--algorithm", "jacobi", "--stop", "2", "--output", output)
     assert run.returncode == 1 and run.stderr.count("\n") == 1 and "ChamberVolumeError" in run.stderr, run.stderr
     rows = _assert_rows_up_to_the_end(output, run.stderr)
     failed_at = float(re.search(r"failed in doStep at t = (\S+) s", run.stderr).group(1))
-    assert failed_at == pytest.approx(0.8504, abs=1e-12)
+    assert failed_at == pytest.approx(0.2205, abs=1e-12)
     assert rows[-1, 0] == pytest.approx(failed_at, abs=1e-9)  # every row up to the step that failed
 
 

@@ -474,7 +474,7 @@ def _rewrite_ssd(ssp, tmp_path, old: bytes, new: bytes):
 def test_a_connection_of_mismatched_types_is_one_clear_error(built, edition, tmp_path):
     changed = _rewrite_ssd(_package(built, edition), tmp_path, b'<ssd:Connector name="F_meas" kind="input"><ssc:Real unit="N"/>',
                            b'<ssd:Connector name="F_meas" kind="input"><ssc:Integer/>')
-    with pytest.raises(SspError, match=r"plant.F \(Real\) -> controller.F_meas \(Integer\) connects different types"):
+    with pytest.raises(SspError, match=r"sensor.F_meas \(Real\) -> controller.F_meas \(Integer\) connects different types"):
         read_ssp(changed)
 
 

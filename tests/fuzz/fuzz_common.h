@@ -2,7 +2,7 @@
  * versions, and readers of the fuzzer's bytes.
  *
  * Each target binary links the harness (instance.c, fmi2.c, fmi3.c), every model file and the
- * variable table of all seven models. The harness reads the model of an FMU binary from the
+ * variable table of all eight models. The harness reads the model of an FMU binary from the
  * symbol `ehsfmu_model`; run.py compiles fmi2.c and fmi3.c with ehsfmu_model defined as
  * (*fuzz_model) and each table with ehsfmu_model defined as ehsfmu_model_<Model>, so one
  * input picks its model (first byte) and its FMI version (second byte).
@@ -27,7 +27,7 @@
 
 extern const ModelDescriptor ehsfmu_model_EHSPlant, ehsfmu_model_EHSPlantHF, ehsfmu_model_HOSMCController,
     ehsfmu_model_PIOBCController, ehsfmu_model_PIController, ehsfmu_model_ForceReference,
-    ehsfmu_model_DisturbanceSource;
+    ehsfmu_model_DisturbanceSource, ehsfmu_model_LoadCell;
 
 /* The model the harness of this run sees (fmi2.c and fmi3.c read it as ehsfmu_model). */
 const ModelDescriptor *fuzz_model = &ehsfmu_model_EHSPlant;
@@ -35,7 +35,7 @@ const ModelDescriptor *fuzz_model = &ehsfmu_model_EHSPlant;
 static const ModelDescriptor *const MODELS[] = {
     &ehsfmu_model_EHSPlant,     &ehsfmu_model_EHSPlantHF,     &ehsfmu_model_HOSMCController,
     &ehsfmu_model_PIOBCController, &ehsfmu_model_PIController, &ehsfmu_model_ForceReference,
-    &ehsfmu_model_DisturbanceSource};
+    &ehsfmu_model_DisturbanceSource, &ehsfmu_model_LoadCell};
 #define N_MODELS (sizeof MODELS / sizeof MODELS[0])
 
 #define FAIL(...)                                                                      \

@@ -7,7 +7,7 @@
 
 Targets (``fuzz_<name>.c`` here): ``state`` (FMU-state deserialization from arbitrary bytes),
 ``calls`` (arbitrary FMI call sequences with checks of their results), ``instantiate`` (odd
-instantiate arguments). Each binary holds the harness of both FMI versions and all seven models
+instantiate arguments). Each binary holds the harness of both FMI versions and all eight models
 (see fuzz_common.h). The runs start from the corpus kept in ``tests/fuzz/corpus/<target>`` and the
 reproducers of past findings in ``tests/fuzz/regressions/<target>`` (run first, every time);
 new inputs go to a temporary folder unless ``--update-corpus`` merges them (minimized) into the

@@ -7,11 +7,13 @@ FMU against ours (``fmpy.util.validate_result`` does that in the tests).
 
 The inputs are the signals of the paper's Fig. 3 closed loop (plant, reference, no
 disturbance), sampled every ``h``: for the plant, the voltage of the HOSMC loop; for
-each controller, the measurement and reference of its own loop. The references follow the protocol of a
+each controller, the measurement and reference of its own loop; for the sensor, the plant's
+force of the HOSMC loop. The references follow the protocol of a
 co-simulation importer such as fmpy's ``simulate_fmu``: the inputs at the start time are
 set in initialization mode; before the step from :math:`t_k` the inputs at :math:`t_k`
 are set. A controller samples its inputs at the end of each step (see
-:class:`ehsfmu.fmi.adapter.SampledController`), so its outputs at :math:`t_{k+1}` come
+:class:`ehsfmu.fmi.adapter.SampledController`), and so does the sensor
+(:class:`ehsfmu.fmi.adapter.SampledSensor`), so their outputs at :math:`t_{k+1}` come
 from the inputs at :math:`t_k`. Only the pure models run here, no FMU.
 """
 from __future__ import annotations
@@ -23,12 +25,13 @@ import numpy as np
 from ..models.backstepping import PIOBC
 from ..models.control import HOSMC
 from ..models.disturbance import disturbance_signal
-from ..models.parameters import (ControllerParameters, DisturbanceParameters, PIOBCParameters, PIParameters,
-                         PlantHFParameters, PlantParameters, ReferenceParameters)
+from ..models.parameters import (ControllerParameters, DisturbanceParameters, LoadCellParameters, PIOBCParameters,
+                                 PIParameters, PlantHFParameters, PlantParameters, ReferenceParameters)
 from ..models.pi_control import PIForceController
 from ..models.plant import Plant
 from ..models.plant_hf import PlantHF
 from ..models.reference import reference_signal
+from ..models.sensor import LoadCell
 
 __all__ = ["cross_check_cases", "write_cross_check", "STOP_TIME", "STEP"]
 
@@ -86,6 +89,13 @@ def cross_check_cases(stop: float = STOP_TIME, h: float = STEP) -> dict:
         outputs.append(list(plant.outputs().values()))
     plant_inputs = np.column_stack([v_in, np.zeros(n + 1), np.zeros(n + 1)])
     cases["EHSPlant"] = (h, ("Vin", "d1", "d2"), plant_inputs, PLANT_OUTPUTS, np.array(outputs))
+    force = np.array(outputs)[:, 0]
+    sensor = LoadCell(LoadCellParameters())
+    readings = [(sensor.sample(force[0]), sensor.noise)]
+    for k in range(n):
+        sensor.advance(h)
+        readings.append((sensor.sample(force[k]), sensor.noise))
+    cases["LoadCell"] = (h, ("F",), force[:, None], ("F_meas", "noise"), np.array(readings))
     plant_hf = PlantHF(PlantHFParameters())
     outputs = [list(plant_hf.outputs().values())]
     for k in range(n):
