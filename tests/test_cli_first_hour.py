@@ -21,6 +21,12 @@ def _usage_line(run, command):
     return lines[0]
 
 
+def _command_line_page() -> str:
+    from conftest import ROOT
+
+    return " ".join((ROOT / "docs" / "command-line.md").read_text().split())
+
+
 def _sibling(native_ssp, suffix):
     return native_ssp.with_name(f"EHSForceControl{suffix}.ssp")
 
@@ -85,6 +91,7 @@ def test_tune_says_when_a_tuned_value_is_at_the_edge_of_its_range(native_ssp):
     assert len(warnings) == 1, run.stderr
     assert "controller.Ki = " in warnings[0] and "at the top of its range 0.5:2" in warnings[0]
     assert run.stdout.strip().splitlines()[-1].startswith("best: ")
+    assert f"(`{warnings[0]}`)" in _command_line_page()  # the page's example is this run's line
 
 
 # --- convergence, robustness ---------------------------------------------------------------------
@@ -225,3 +232,46 @@ def test_simulate_under_a_sensor_condition_differs_from_the_ideal_one_which_is_t
     assert ideal.returncode == 0 and noisy.returncode == 0, ideal.stderr + noisy.stderr
     assert _cli("simulate", pi, "--step", 1e-3, "--stop", 3, "--sensor", "ideal").stdout == ideal.stdout
     assert noisy.stdout != ideal.stdout
+
+
+# --- what docs/command-line.md states -------------------------------------------------------------
+
+@pytest.mark.fmu
+def test_the_command_line_page_quotes_the_lines_the_commands_print(native_ssp, tmp_path):
+    page = _command_line_page()
+    for given in (("--step", 3e-4, "--stop", 1), ("--output-interval", 1.5e-4, "--stop", 1)):
+        line = _usage_line(_cli("simulate", native_ssp, *given), "simulate")
+        assert f"`{line.removeprefix('ehsfmu simulate: error: ')}`" in page, line
+    line = _usage_line(_cli("tune", _sibling(native_ssp, "_PI"), "--param", "controller.Kp=-1:3", "--no-hf"), "tune")
+    assert f"`{line.removeprefix('ehsfmu tune: error: ')}`" in page, line
+
+
+@pytest.mark.fmu
+def test_the_command_line_page_counts_the_figures_runs(native_ssp):
+    from ehsfmu.studies.figures import FIGURES, RATE_DRAWS, figure_jobs
+    from ehsfmu.studies.rate import FORMS, STEPS
+    from ehsfmu.studies.tuning import default_cases
+
+    page = _command_line_page()
+    jobs = figure_jobs(native_ssp, 1e-4, 10.0)
+    continuous = sum(job.kind == "continuous" for job in jobs.values())
+    assert f"{len(jobs)} runs for the figures, of which {continuous} continuous-time solves" in page
+    assert f"then {len(FIGURES)} PNGs drawn on the workers" in page
+    cases = len(default_cases(native_ssp.with_name("EHSForceControl_Sampled.ssp"), RATE_DRAWS))
+    runs = len(FORMS) * len(STEPS) * cases
+    assert f"the rate study's {runs} runs ({len(FORMS)} forms × {len(STEPS)} steps × {cases} cases)" in page
+
+
+def test_the_command_line_page_lists_every_sensor_condition_with_its_numbers():
+    import re
+
+    from ehsfmu.studies.sensors import SENSOR_CONDITIONS
+
+    section = _command_line_page().split("## Sensor conditions")[1].split("## ")[0]
+    rows = re.findall(r"\| `([\w-]+)` \| ([\d.]+) \| ([\d.]+) \| (\d+) \| ([\d.]+) \| ([^|]+) \|", section)
+    assert [name for name, *_ in rows] == list(SENSOR_CONDITIONS)
+    for name, noise, resolution, delay, told, description in rows:
+        condition = SENSOR_CONDITIONS[name]
+        assert (float(noise), float(resolution), int(delay), float(told), description.strip()) == (
+            condition.noise_std, float(f"{condition.resolution:.4g}"), condition.delay_samples,
+            float(f"{condition.told_noise:.4g}"), condition.description)

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+from conftest import ROOT
 
 
 def _cli(*args, timeout=300):
@@ -156,6 +157,10 @@ def test_figures_name_the_plant_failure_behind_a_figure_that_cannot_be_made(nati
     rows = "fig3 co-simulation, fig6 co-simulation, uncertain co-simulation"
     assert last.startswith(f"ehsfmu figures: error: 2 not written (switching, 3 rows of metrics.md ({rows})); "), last
     assert "the run failed at t = 1.702 s" in last and "plant failed in doStep" in last
+    page = " ".join((ROOT / "docs" / "command-line.md").read_text().split())
+    head, _, cause = last.partition(f"; the others are in {tmp_path}; ")
+    assert f"(`{head}; the others are in y; {cause.split(' plant failed in doStep')[0]} plant failed in doStep ...`)" \
+        in page
     table = (tmp_path / "metrics.md").read_text()
     assert "Not in the table, their runs failed at this step:" in table
     assert "- fig3 co-simulation: failed at t = 1.702 s: plant failed in doStep" in table
