@@ -9,8 +9,8 @@ of ``EHSForceControl_PI.ssp`` over the default cases, every case with the condit
 noise seed of its own, and checks the best points on ``--holdout`` draws it never tuned on. It prints
 per condition and step:
 
-- the wall time of the tuning (target: at most 3 min on 2 workers), the CPU time the workers spent,
-  the load average of the machine over the run, and the runs done (the early stop and the screening
+- the wall time of the tuning (target: at most 3 min on 2 workers), the CPU time this process and
+  its workers spent, the load average of the machine at the end of the run, and the runs done (the early stop and the screening
   skip the others);
 - the tuned values, the worst max |e| of the true force after 2 s and its case, the hold-out's worst
   and verdict, the largest valve travel TV(Vin) after 2 s over the cases;
@@ -36,9 +36,10 @@ from ehsfmu.studies.tuning import (DEFAULT_DRAWS, DEFAULT_HOLDOUT, DEFAULT_TRIAL
 PARAMETERS = ("controller.Kp=0.01:3", "controller.Ki=1:300", "controller.filter_cutoff=1:1000")
 
 
-def _children_cpu() -> float:
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
+def _cpu() -> float:
+    """CPU time of this process and its finished worker processes [s]."""
+    return sum(usage.ru_utime + usage.ru_stime
+               for usage in (resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)))
 
 
 def tune_for(sensor: str, step: float, args) -> dict:
@@ -46,11 +47,11 @@ def tune_for(sensor: str, step: float, args) -> dict:
     package = args.ssp_dir / "EHSForceControl_PI.ssp"
     cases = default_cases(package, args.draws, args.seed, sensor=sensor)
     holdout = holdout_cases(package, args.holdout, args.seed, after=args.draws, sensor=sensor)
-    cpu, start = _children_cpu(), time.perf_counter()
+    cpu, start = _cpu(), time.perf_counter()
     result = tune(cases, [parse_bound(text) for text in PARAMETERS], steps=(step,), seed=args.seed,
                   trials=args.trials, workers=args.workers, holdout=holdout, progress_stream=sys.stderr)
     return {"sensor": sensor, "step": step, "result": result, "wall": time.perf_counter() - start,
-            "cpu": _children_cpu() - cpu, "load": os.getloadavg()[0]}
+            "cpu": _cpu() - cpu, "load": os.getloadavg()[0]}
 
 
 def row(run: dict) -> str:

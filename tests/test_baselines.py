@@ -354,6 +354,38 @@ def test_the_tuned_pi_holds_the_gains_the_tuning_page_measured():
             (float(kp), float(ki), float(worst)), step
 
 
+def _sensor_rows() -> dict[tuple[str, float], tuple[str, str, str, str]]:
+    """The rows of docs/tuning.md's table of the PI tuned per sensor: ``{(condition, h): (Kp, Ki, cutoff, worst)}``."""
+    section = (DOCS / "tuning.md").read_text(encoding="utf-8").split("### The PI tuned for a sensor", 1)[1]
+    section = section.split("\n#", 1)[0]
+    rows = re.findall(r"^\| ([a-z0-9-]+) \| (\d(?:\.\d+)?e-\d) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \|",
+                      section, flags=re.M)
+    return {(name, float(h)): (kp, ki, cutoff, worst) for name, h, kp, ki, cutoff, worst in rows}
+
+
+def test_the_pi_tuned_per_sensor_is_the_tuning_page_s_table_and_every_condition_is_a_named_one():
+    from ehsfmu.studies.baselines import TUNED_PI, TUNED_PI_SENSOR_STEPS, tuned_pi
+    from ehsfmu.studies.sensors import SENSOR_CONDITIONS
+
+    assert set(TUNED_PI) <= set(SENSOR_CONDITIONS) and "ideal" in TUNED_PI
+    rows = _sensor_rows()
+    tuned = {(name, step): values for name, table in TUNED_PI.items() if name != "ideal"
+             for step, values in table.items()}
+    assert sorted(rows) == sorted(tuned) and rows
+    for key, (kp, ki, cutoff, worst) in rows.items():
+        values = tuned[key]
+        assert (values["controller.Kp"], values["controller.Ki"], values["controller.filter_cutoff"],
+                values["worst"]) == (float(kp), float(ki), float(cutoff), float(worst)), key
+        assert tuned_pi(key[1], key[0]) == {k: v for k, v in values.items() if k != "worst"}
+    for name, steps in TUNED_PI_SENSOR_STEPS.items():
+        assert steps == tuple(sorted(TUNED_PI[name]))
+    untuned = next(name for name in SENSOR_CONDITIONS if name not in TUNED_PI or 1e-4 not in TUNED_PI[name])
+    with pytest.raises(ValueError, match=f"{untuned}"):
+        tuned_pi(1e-4, untuned)
+    with pytest.raises(ValueError, match="unknown sensor condition 'nope'"):
+        tuned_pi(1e-3, "nope")
+
+
 def test_every_tuned_pi_the_docs_quote_is_the_one_of_the_studies():
     """Each pair of PI gains the pages quote with six digits (``controller.Kp=...,controller.Ki=...`` or
     ``Kp ..., Ki ...``) is the tuned PI of some step: a page left with other gains compares another baseline."""

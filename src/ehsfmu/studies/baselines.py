@@ -52,6 +52,34 @@ TUNED_PI = {
         1e-3: {"controller.Kp": 0.417626, "controller.Ki": 85.8579, "worst": 0.607065},
         2e-3: {"controller.Kp": 0.932071, "controller.Ki": 95.0631, "worst": 0.485579},
     },
+    "loadcell": {
+        1e-3: {"controller.Kp": 0.64616, "controller.Ki": 85.9029, "controller.filter_cutoff": 302.019,
+               "worst": 0.669563},
+    },
+    "noisy": {
+        1e-3: {"controller.Kp": 0.482325, "controller.Ki": 60.2785, "controller.filter_cutoff": 326.076,
+               "worst": 1.3693},
+    },
+    "very-noisy": {
+        1e-3: {"controller.Kp": 0.333403, "controller.Ki": 28.5189, "controller.filter_cutoff": 196.5,
+               "worst": 3.18765},
+    },
+    "adc16": {
+        1e-3: {"controller.Kp": 0.545063, "controller.Ki": 67.3, "controller.filter_cutoff": 384.946,
+               "worst": 0.868578},
+    },
+    "delay1": {
+        1e-3: {"controller.Kp": 0.855283, "controller.Ki": 92.6927, "controller.filter_cutoff": 724.966,
+               "worst": 1.57108},
+    },
+    "delayed": {
+        1e-3: {"controller.Kp": 0.269021, "controller.Ki": 36.7117, "controller.filter_cutoff": 996.988,
+               "worst": 3.23001},
+    },
+    "rig": {
+        1e-3: {"controller.Kp": 0.492805, "controller.Ki": 32.1366, "controller.filter_cutoff": 643.558,
+               "worst": 2.34831},
+    },
 }
 
 #: The steps tuned for each sensor condition (the rest of :data:`ehsfmu.studies.sensors.SENSOR_CONDITIONS` × steps
