@@ -76,5 +76,5 @@ def test_fig2_says_when_an_error_lies_on_the_plots_floor(drawn):
     cosimulation, continuous = fig.axes
     assert [t.get_text() for t in cosimulation.texts] == []
     assert [t.get_text() for t in continuous.texts] == [
-        f"on the plot's floor ({figures.FIG2_FLOOR:g} N) throughout: HO's |F - F̂| is exactly 0; "
+        f"on the plot's floor ({figures.FIG2_FLOOR:g} N) throughout:\nHO's |F - F̂| is exactly 0\n"
         "PIO's |F - F̂| is exactly 0"]

@@ -399,7 +399,7 @@ def _fig2(d: _Drawing) -> Path:
                 below.append(f"{observer}'s |F - F̂| is " + ("exactly 0" if peak == 0 else f"at most {peak:.2g} N"))
         ax.axhline(FIG2_FLOOR, color="k", ls=":", lw=0.8)
         if below:  # a flat line at the floor is not a measured error: say so
-            ax.text(0.5, 0.08, f"on the plot's floor ({FIG2_FLOOR:g} N) throughout: " + "; ".join(below),
+            ax.text(0.5, 0.45, f"on the plot's floor ({FIG2_FLOOR:g} N) throughout:\n" + "\n".join(below),
                     transform=ax.transAxes, ha="center", fontsize=9)
         _plain_log_labels(ax)
         ax.set(xlabel="t [s]", title=title)
