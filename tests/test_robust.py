@@ -48,11 +48,11 @@ def test_invalid_variant_parameters_are_rejected_by_name(field, value):
 
 def test_new_fields_come_after_max_step_so_the_value_references_stay():
     names = [v.name for v in INTERFACES["HOSMCController"].variables()]
-    assert names[names.index("max_step") + 1:] == ["disturbance_rejection", "surface_damping", "integral_pole",
-                                                   "eso_pole", "disturbance_pole", "interpolate_measurement",
-                                                   "design", "sampled_bandwidth", "reaching_ratio",
-                                                   "implicit_switching_gain", "reference_derivatives",
-                                                   "valve_bandwidth", "valve_damping"]
+    later = names[names.index("max_step") + 1:]
+    assert later[:13] == ["disturbance_rejection", "surface_damping", "integral_pole", "eso_pole",
+                          "disturbance_pole", "interpolate_measurement", "design", "sampled_bandwidth",
+                          "reaching_ratio", "implicit_switching_gain", "reference_derivatives", "valve_bandwidth",
+                          "valve_damping"]  # the fields added since follow them
 
 
 # ---- the paper's law is unchanged ------------------------------------------------------------
