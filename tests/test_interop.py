@@ -135,8 +135,8 @@ def test_get_and_set_fmu_state_rolls_back_every_internal_state(built, name):
 # --- libcosim -----------------------------------------------------------------------------
 
 #: docs/import-into-other-tools.md: on fig3 libcosim's force is the master's Jacobi run's to rounding, a fraction
-#: of the RMS of F below these bounds (measured over (0, 5] s: 1.1e-14, 9.2e-16, 1.7e-11 for the PIOBC at
-#: h = 2.5e-5 s; ten times that, as rounding differs with the run's length); it differs from the default
+#: of the RMS of F below these bounds (measured over (0, 5] s: 9.0e-15, 9.4e-16, 2.9e-11 for the PIOBC at
+#: h = 1.25e-5 s; ten times that, as rounding differs with the run's length); it differs from the default
 #: Gauss-Seidel run by LIBCOSIM_GAUSS_SEIDEL of the RMS of F, by LIBCOSIM_GAUSS_SEIDEL_LARGEST N at most (HOSMC).
 LIBCOSIM_JACOBI_BOUND = {"EHSForceControl": 1e-13, "EHSForceControl_PI": 1e-14, "EHSForceControl_PIOBC": 1e-10}
 LIBCOSIM_GAUSS_SEIDEL = "4.4e-4"
@@ -168,7 +168,7 @@ def _check_against_the_docs(difference, force, stated: str, stop: float, force_o
 @needs_libcosim
 @pytest.mark.parametrize("stem", PACKAGES)
 def test_libcosim_runs_every_package_and_matches_the_jacobi_master(built, stem):
-    """To rounding (docs: 9.0e-15, 9.4e-16, PIOBC_DOC of the RMS of F), and 4.4e-4 from Gauss-Seidel.
+    """To rounding (docs: 9.0e-15, 9.4e-16, 2.9e-11 of the RMS of F), and 4.4e-4 from Gauss-Seidel.
 
     Both engines step the same FMUs with the same Jacobi scheme, and both initialize with FMI's
     ordinary sequence, the outputs read in initialization mode: what is left comes from libcosim's
