@@ -155,7 +155,7 @@ def test_bad_parameters_are_refused_naming_the_variable_and_range(field, value):
 
 class LoadCellState(ctypes.Structure):
     _fields_ = [("key", ctypes.c_uint64), ("count", ctypes.c_uint64), ("step", ctypes.c_double),
-                ("filtered", ctypes.c_double), ("delay_line", ctypes.c_double * MAX_DELAY), ("head", ctypes.c_int),
+                ("filtered", ctypes.c_double), ("delay_line", ctypes.c_double * MAX_DELAY),
                 ("noise", ctypes.c_double), ("reading", ctypes.c_double)]
 
 

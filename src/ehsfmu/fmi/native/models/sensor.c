@@ -59,7 +59,6 @@ void load_cell_reset(LoadCell *c, const LoadCellParameters *p)
     c->step = 0.0;
     c->filtered = 0.0;
     for (int i = 0; i < LOAD_CELL_MAX_DELAY; i++) c->delay_line[i] = 0.0;
-    c->head = 0;
     c->noise = 0.0;
     c->reading = 0.0;
 }
@@ -99,14 +98,12 @@ ModelStatus load_cell_sample(LoadCell *c, const LoadCellParameters *p, double fo
     c->noise = noise;
     c->filtered = filtered;
     if (p->delay_samples > 0) {
-        const int d = p->delay_samples;
-        if (k == 0) {
-            for (int i = 0; i < d; i++) c->delay_line[i] = x;
-            c->head = 0;
-        }
-        c->reading = c->delay_line[c->head];
-        c->delay_line[c->head] = x;
-        c->head = (c->head + 1) % d;
+        const uint64_t d = (uint64_t)p->delay_samples; /* 1 .. LOAD_CELL_MAX_DELAY: checked by the harness */
+        const uint64_t oldest = k % d;                  /* r_{k-d}, which r_k replaces */
+        if (k == 0)
+            for (uint64_t i = 0; i < d; i++) c->delay_line[i] = x;
+        c->reading = c->delay_line[oldest];
+        c->delay_line[oldest] = x;
     } else {
         c->reading = x;
     }

@@ -22,14 +22,14 @@ uint64_t noise_key(uint64_t seed);
 double noise_sample(uint64_t key, uint64_t k);
 
 /* The state of ehsfmu.models.sensor.LoadCell (its parameters are passed to each call). The delay line is
- * a ring: delay_line[(head + i) % delay_samples] is r_{k-d+i}, oldest first. */
+ * a ring indexed by the sample counter: before sample k, delay_line[(k + i) % d] is r_{k-d+i}, oldest first
+ * (i = 0 .. d-1, d = delay_samples). No index of its own: any bytes of a restored state stay in bounds. */
 typedef struct {
     uint64_t key;       /* kappa of the seed */
     uint64_t count;     /* k of the next sample */
     double step;        /* h_k: the step that ends at the next sample [s] */
     double filtered;    /* y_{k-1} [N] */
     double delay_line[LOAD_CELL_MAX_DELAY];
-    int head;           /* place of the oldest reading in delay_line */
     double noise;       /* sigma g_k of the last sample [N] */
     double reading;     /* F_meas of the last sample [N] */
 } LoadCell;
