@@ -66,7 +66,7 @@ def test_the_page_states_the_step_limit_of_simulate_as_it_is():
 
 @pytest.mark.fmu
 def test_the_tuning_page_doc_states_the_default_ranges_and_tunes_default_draws(root, native_ssp):
-    from ehsfmu.app.page import package_controls, tune_range
+    from ehsfmu.app.page import package_controls, slider_range, tune_range
     from ehsfmu.studies.baselines import TUNED_PI
     from ehsfmu.studies.tuning import DEFAULT_DRAWS, DEFAULT_TRIALS
 
@@ -75,5 +75,7 @@ def test_the_tuning_page_doc_states_the_default_ranges_and_tunes_default_draws(r
     ki = {c.key: c for c in package_controls(str(native_ssp.with_name("EHSForceControl_PI.ssp")), None)}["controller.Ki"]
     low, high = tune_range(ki)
     tuned = [values["controller.Ki"] for by_step in TUNED_PI.values() for values in by_step.values()]
-    assert f"the PI's `Ki` range is {low:.3g}-{high:.3g} V/(N s)" in page
-    assert f"around its classical-rule {ki.value:g}" in page and f"the tuned {min(tuned):.2g}-{max(tuned):.2g}" in page
+    span = tuple(10.0 ** v for v in slider_range(ki))
+    assert f"range is no longer {span[0]:.3g}-{span[1]:.3g} around its classical-rule {ki.value:g}" in page
+    assert span[1] < min(tuned) / 2 and high >= 2 * max(tuned) and low == pytest.approx(span[0])
+    assert 10 <= min(tuned) and max(tuned) < 100  # "tens of V/(N s)"

@@ -2,6 +2,7 @@
 any run, with the nearest valid value where there is one; figures and tune say what they leave out."""
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -232,6 +233,13 @@ def test_simulate_under_a_sensor_condition_differs_from_the_ideal_one_which_is_t
     assert ideal.returncode == 0 and noisy.returncode == 0, ideal.stderr + noisy.stderr
     assert _cli("simulate", pi, "--step", 1e-3, "--stop", 3, "--sensor", "ideal").stdout == ideal.stdout
     assert noisy.stdout != ideal.stdout
+    # the metrics are the true force's; under a sensor that is not ideal the reading's error is printed beside them
+    assert "F_meas" not in ideal.stdout
+    reading = noisy.stdout.strip().splitlines()[-1]
+    assert reading.startswith("the sensor's reading: max |F_meas - F| after 2 s = ") and \
+        reading.endswith("N (the metrics above are of the true force plant.F)"), reading
+    maximum, rms = (float(x) for x in re.findall(r"= (\S+) N, RMS (\S+) N", reading)[0])
+    assert 3 * 0.5 < maximum < 6 * 0.5 and rms == pytest.approx(0.5, rel=0.1)  # σ = 0.5 N, white
 
 
 # --- what docs/command-line.md states -------------------------------------------------------------

@@ -160,5 +160,11 @@ def test_libcosim_reading_the_hf_package_itself_applies_the_valves_range(native)
                                    stop=2.5)
     voltage = result["controller.Vin"][1:]  # the first row is before libcosim's initialization
     assert np.abs(voltage).max() == 10.0
+    # libcosim steps Jacobi: the master's Jacobi run of the same package, limit included, to rounding
+    jacobi = simulate_ssp(native / "EHSForceControlHF.ssp", "fig3", {"controller.disturbance_rejection": 1},
+                          stop=2.5, algorithm="jacobi")
+    scale = np.sqrt(np.mean(jacobi["plant.F"][1:] ** 2))
+    assert np.sqrt(np.mean((result["plant.F"][1:] - jacobi["plant.F"][1:]) ** 2)) <= 1e-10 * scale
     steady = result["time"][1:] >= 2.0
-    assert np.abs(result["reference.F_ref"][1:] - result["plant.F"][1:])[steady].max() <= DOCUMENTED[1][0]
+    # within the documented Gauss-Seidel bound but for Jacobi's two steps of delay (sensor and controller)
+    assert np.abs(result["reference.F_ref"][1:] - result["plant.F"][1:])[steady].max() <= 3 * DOCUMENTED[1][0]

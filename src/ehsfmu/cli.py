@@ -573,6 +573,9 @@ def _simulate(args) -> int:
         grid = cosim.grid(args.step, args.stop, output_interval=args.output_interval)
         metrics = MetricsSink(window=args.window)
         sinks = [metrics] if metrics.applies(cosim.columns) else []
+        # the reading's error beside the true force's: the same sums with F_meas in place of the reference
+        reading = MetricsSink(reference="sensor.F_meas", window=args.window)
+        sinks += [reading] if sinks and reading.applies(cosim.columns) else []
         writer = Decimated(file_sink(args.output), grid.every) if args.output is not None else None
         plot = Decimated(ArraySink(), max(grid.every, grid.n // 20000)) if args.plot is not None else None
         sinks += [s for s in (writer, plot) if s is not None]
@@ -601,8 +604,11 @@ def _simulate(args) -> int:
     print(f"{args.ssp.name}: scenario {scenario}, {grid.n} steps of {grid.h:g} s, {args.algorithm}"
           + (f", {writer.rows} rows in {args.output}" if writer is not None else ""))
     if sinks and sinks[0] is metrics:
-        _print_metrics(lambda: metrics.metrics, args.window, grid.t0 + grid.n * grid.h,
-                       _steady_samples(grid, args.window))
+        samples = _steady_samples(grid, args.window)
+        _print_metrics(lambda: metrics.metrics, args.window, grid.t0 + grid.n * grid.h, samples)
+        if reading in sinks and samples >= 2 and reading.metrics.max_error > 0:
+            print(f"the sensor's reading: max |F_meas - F| after {args.window:g} s = {reading.metrics.max_error:.4g} N, "
+                  f"RMS {reading.metrics.rms_error:.4g} N (the metrics above are of the true force plant.F)")
     return 0
 
 
