@@ -79,3 +79,26 @@ def test_the_tuning_page_doc_states_the_default_ranges_and_tunes_default_draws(r
     assert f"range is no longer {span[0]:.3g}-{span[1]:.3g} around its classical-rule {ki.value:g}" in page
     assert span[1] < min(tuned) / 2 and high >= 2 * max(tuned) and low == pytest.approx(span[0])
     assert 10 <= min(tuned) and max(tuned) < 100  # "tens of V/(N s)"
+
+
+@pytest.mark.fmu
+def test_a_sensor_condition_chosen_on_the_page_fills_the_sensors_fields_and_the_run_applies_them(native_ssp):
+    from ehsfmu.app.page import RefusedRequest, overrides, package_controls, parse_values, with_sensor_condition
+    from ehsfmu.studies.sensors import SENSOR_CONDITIONS
+
+    package = str(native_ssp.with_name("EHSForceControl_Sampled.ssp"))
+    controls = package_controls(package, None)
+    assert with_sensor_condition(controls, "ideal") == controls  # the packages' own sensor is the ideal one
+    chosen = with_sensor_condition(controls, "rig")
+    shown = {c.key: c.value for c in chosen}
+    assert shown["sensor.noise_std"] == 0.5 and shown["sensor.delay_samples"] == 1
+    assert shown["controller.sensor_noise"] == pytest.approx(SENSOR_CONDITIONS["rig"].told_noise)
+    # the fields hold the condition's values: against the scenario's controls they are what --set would say
+    values, errors = parse_values(controls, {c.key: c.value for c in chosen})
+    assert not errors
+    assert overrides(controls, values) == SENSOR_CONDITIONS["rig"].settings()
+    with pytest.raises(RefusedRequest, match="sensor 'strain-gauge' is not a sensor condition: choose one of ideal"):
+        with_sensor_condition(controls, "strain-gauge")
+    pi = package_controls(str(native_ssp.with_name("EHSForceControl_PI.ssp")), None)
+    assert {c.key for c in with_sensor_condition(pi, "noisy") if c.value != {d.key: d.value for d in pi}[c.key]} == \
+        {"sensor.noise_std"}  # the PI is told nothing

@@ -129,6 +129,25 @@ def check_choice(names: dict[str, str], package, scenario) -> None:
                              f"{', '.join(scenarios)}")
 
 
+def with_sensor_condition(controls: list[Control], name) -> list[Control]:
+    """The controls with the named sensor condition's values in their fields (:mod:`ehsfmu.studies.sensors`).
+
+    The condition's ``sensor.*`` values and, where the controller has them, its told ``sensor_noise``
+    and ``measurement_delay`` become the fields' values: they differ from the scenario's, so a run
+    applies them as it applies any changed field (what ``--sensor NAME`` gives on the command line).
+    A package without a ``sensor`` component keeps its controls; an unknown name is refused.
+    """
+    from dataclasses import replace
+
+    from ..studies.sensors import SENSOR_CONDITIONS
+
+    if name not in SENSOR_CONDITIONS:
+        raise RefusedRequest(f"sensor {_shown(name)} is not a sensor condition: choose one of "
+                             f"{', '.join(SENSOR_CONDITIONS)}")
+    values = SENSOR_CONDITIONS[name].settings()
+    return [replace(c, value=type(c.value)(values[c.key])) if c.key in values else c for c in controls]
+
+
 def package_controls(package: str, scenario: str | None) -> list[Control]:
     key = (package, scenario)
     if key not in _controls_cache:
@@ -608,6 +627,7 @@ def _layout(packages: list[str], names: dict[str, str]):
     from dash import dcc, html
 
     from ..cosim.ssp import read_ssp
+    from ..studies.sensors import SENSOR_CONDITIONS
     from .tune_action import tune_section
 
     first = packages[0]
@@ -623,6 +643,10 @@ def _layout(packages: list[str], names: dict[str, str]):
             html.Div([html.Label("scenario"), dcc.Dropdown(id="scenario", options=described.scenarios,
                                                            value=described.scenario, clearable=False,
                                                            style={"width": "9em"})]),
+            html.Div([html.Label("sensor"), dcc.Dropdown(id="sensor", options=list(SENSOR_CONDITIONS), value="ideal",
+                                                         clearable=False, style={"width": "9em"})],
+                     title="a named sensor condition: its values go into the sensor's fields (and the "
+                           "controller's sensor_noise, measurement_delay where it has them)"),
             html.Div([html.Label("step h [s]"), dcc.Input(id="step", type="text", value="0.0001",
                                                           debounce=True, size="8"),
                       html.Div(id="step-refusal", className="refusal")]),
@@ -694,10 +718,11 @@ def _add_control_callbacks(app, names: dict[str, str]) -> None:
         return scenarios, default
 
     @app.callback(Output("controls", "children"), Output("band-params", "options"), Output("band-params", "value"),
-                  Output("show", "options"), Input("package", "value"), Input("scenario", "value"))
-    def build_controls(package, scenario):
+                  Output("show", "options"), Input("package", "value"), Input("scenario", "value"),
+                  Input("sensor", "value"))
+    def build_controls(package, scenario, sensor="ideal"):
         check_choice(names, package, scenario)
-        controls = package_controls(package, scenario)
+        controls = with_sensor_condition(package_controls(package, scenario), sensor)
         perturbable = perturbable_keys(controls)
         preferred = [k for k in ("plant.beta_e", "plant.K", "plant.m", "plant.c", "plant.ks") if k in perturbable]
         show = [{"label": "observer F̂", "value": "estimate"},
