@@ -110,8 +110,10 @@ def _unpacked_package(built, version: int, folder: Path, stem: str = "EHSForceCo
 
 
 def _plan(package: Path, unpacked: Path, version: int, platform: str, parameters: dict | None = None,
-          libraries: dict | None = None, scenario: str = "fig3", stop: float = FIG3_STOP) -> str:
-    """The loop host's plan of one scenario of the package for one platform's binaries."""
+          libraries: dict | None = None, scenario: str = "fig3", stop: float = FIG3_STOP, step: float = 1e-4,
+          strict: bool = False) -> str:
+    """The loop host's plan of one scenario of the package for one platform's binaries (``strict``: the host
+    ends the run at any status but OK)."""
     system = read_ssp(package, scenario)
     components = {c.name: c for c in system.components}
     kinds = {"Real": "r", "Integer": "i", "Boolean": "b"}
@@ -138,8 +140,8 @@ def _plan(package: Path, unpacked: Path, version: int, platform: str, parameters
     for name, outputs in WATCHED.items():
         lines += [f"watch {name} {refs[name][output]}" for output in outputs]
     lines.append(f"error reference {refs['reference']['F_ref']} plant {refs['plant']['F']} {ERROR_AFTER}")
-    lines.append(f"run 1e-4 {stop!r}")
-    return "\n".join(lines) + "\n"
+    lines.append(f"run {step!r} {stop!r}")
+    return "\n".join(lines) + ("\nstrict\n" if strict else "\n")
 
 
 WATCHED = {"plant": ["F", "dF", "P1", "P2"], "controller": ["Vin", "xhat1", "xhat2", "xhat3", "s"],
@@ -468,3 +470,33 @@ def test_windows_libm_differs_from_glibc_only_in_the_last_bits_and_in_the_functi
     assert set(differences) <= {"sin", "cos", "exp", "expm1", "log", "tanh", "sqrt", "pow"}
     assert {"pow", "sin", "cos", "expm1"} <= set(differences)  # MinGW-w64's own, linked into the DLL
     assert all(largest < 1e-12 for _, largest in differences.values()), differences
+
+
+# --- a strict host -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_strict_host_stops_at_the_paper_laws_step_warning_and_runs_the_sampled_design(built, hosts,
+                                                                                           tmp_path, version):
+    """The step warning is a Warning status (docs/reliability.md): a host that ends a run at any status but OK
+    (the FMI project's reference host does) stops the paper's law at 1 ms at its first step, with the
+    message naming the range; the sampled-data design, made for that step, and the paper's law at its own
+    1e-4 s run to the end in the same host. Without strictness the host runs the paper's law at 1 ms too."""
+    package = _unpacked_package(built, version, tmp_path / "paper")
+    paper = _run_host(hosts, HOST.name, _plan(package, tmp_path / "paper", version, HOST.name, step=1e-3,
+                                              stop=0.01, strict=True))
+    call = "fmi2DoStep" if version == 2 else "fmi3DoStep"
+    assert paper.returncode == 5, paper.stderr
+    assert paper.stderr.splitlines()[-1] == f"controller: {call} returned 1"
+    assert "communication step size = 0.001 s lies outside the range where this controller form (paper) was " \
+           "shown to hold: up to 0.0001 s" in paper.stderr
+    lenient = _run_host(hosts, HOST.name, _plan(package, tmp_path / "paper", version, HOST.name, step=1e-3,
+                                                stop=0.01))
+    assert lenient.returncode == 0, lenient.stderr
+    at_its_step = _run_host(hosts, HOST.name, _plan(package, tmp_path / "paper", version, HOST.name, stop=0.01,
+                                                    strict=True))
+    assert at_its_step.returncode == 0, at_its_step.stderr
+    sampled = _unpacked_package(built, version, tmp_path / "sampled", "EHSForceControl_Sampled")
+    run = _run_host(hosts, HOST.name, _plan(sampled, tmp_path / "sampled", version, HOST.name, step=1e-3,
+                                            stop=2.5, strict=True))
+    rows = _results(run)
+    assert rows["max_error"][1] < 1.0  # it tracks the fig3 reference after 1 s (ERROR_AFTER) to within 1 N

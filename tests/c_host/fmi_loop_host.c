@@ -9,6 +9,8 @@
  *   watch NAME REF                            a Real value printed at the end
  *   error NAME REF NAME REF AFTER             track max |first - second| for t >= AFTER
  *   run STEP STOP                             run from 0 to STOP in steps STEP (t = k * STEP)
+ *   strict                                    any status but OK ends the run, Warning included (as the
+ *                                             FMI project's reference host does); else Error or worse
  *
  * Initialization follows the stepping order: each FMU gets its parameters and the values
  * of its inputs from the FMUs before it, leaves initialization mode and publishes its
@@ -17,8 +19,9 @@
  *
  * Output, one line per watched value and for the error: `NAME REF HEXBITS DECIMAL` and
  * `max_error HEXBITS DECIMAL`, HEXBITS the 64 bits of the IEEE double, DECIMAL %.17g.
- * A call that returns Error or worse prints `NAME: CALL returned STATUS` on standard error
- * after the FMU's own log messages and ends the program with status 5.
+ * A call that returns Error or worse (with `strict`, Warning or worse) prints
+ * `NAME: CALL returned STATUS` on standard error after the FMU's own log messages and ends the
+ * program with status 5.
  */
 #include <inttypes.h>
 #include <stdarg.h>
@@ -63,6 +66,7 @@ typedef struct {
     Library library;
     void *instance;
     double values[MAX_REFS]; /* the last published Real values, by value reference */
+    int worst_allowed;       /* the worst status a call may return and the run go on: 0 (strict) or 1 */
     /* FMI 2.0 */
     fmi2InstantiateTYPE *instantiate2;
     fmi2SetupExperimentTYPE *setup2;
@@ -105,6 +109,7 @@ typedef struct {
     double error_after;
     bool has_error;
     double step, stop;
+    bool strict;
 } Plan;
 
 static void fail(const char *what) {
@@ -115,7 +120,7 @@ static void fail(const char *what) {
 
 /* Ends the run after a failed call, naming the FMU, the call and its status. */
 static void check(const Fmu *fmu, const char *call, int status) {
-    if (status <= 1) return; /* OK or Warning, in both versions */
+    if (status <= fmu->worst_allowed) return; /* OK, or also Warning, the same codes in both versions */
     fprintf(stderr, "%s: %s returned %d\n", fmu->name, call, status);
     fflush(stdout);
     fflush(stderr);
@@ -352,6 +357,8 @@ int main(void) {
         } else if (strcmp(word[0], "run") == 0 && n == 3) {
             plan.step = strtod(word[1], NULL);
             plan.stop = strtod(word[2], NULL);
+        } else if (strcmp(word[0], "strict") == 0 && n == 1) {
+            plan.strict = true;
         } else {
             fprintf(stderr, "cannot read the plan line: %s", line);
             return 2;
@@ -359,7 +366,10 @@ int main(void) {
     }
     if (plan.n_fmus == 0 || !(plan.step > 0.0)) fail("the plan needs an fmu and a run line");
 
-    for (int i = 0; i < plan.n_fmus; i++) instantiate(&plan.fmus[i], tokens[i], resources[i]);
+    for (int i = 0; i < plan.n_fmus; i++) {
+        plan.fmus[i].worst_allowed = plan.strict ? 0 : 1;
+        instantiate(&plan.fmus[i], tokens[i], resources[i]);
+    }
     initialize(&plan);
     const long steps = (long)(plan.stop / plan.step + 0.5);
     double max_error = 0.0;
