@@ -273,7 +273,7 @@ def test_a_range_where_every_point_chatters_is_reported_infeasible(few_cases, pi
     (["--param", "controller.Kp"], "expected COMPONENT.NAME=LOW:HIGH"),
     (["--param", "controller.Kp=1:0"], "finite LOW < HIGH"),
     (["--param", "controller.nope=0:1"], "controller has no parameter or input 'nope'"),
-    (["--param", "controller.saturate_output=0:1"], "only Real ones are tuned"),
+    (["--param", "controller.saturate_output=0:1"], "controller.saturate_output = '0.0': allowed true or false"),
     (["--param", "controller.Kp=0:1", "--param", "controller.Kp=1:2"], "given twice"),
     (["--param", "controller.Kp=0:1", "--trials", "3"], "--trials 3: allowed >= 5"),
     (["--param", "controller.Kp=0:1", "--output", "tuned.csv"], "ending in .ssv"),
@@ -296,8 +296,11 @@ def tuned(pi, tmp_path_factory):
     run = _cli("tune", pi, "--param", "controller.Kp=0.05:1", "--param", "controller.Ki=1:200", "--draws", 1,
                "--step", STEP, "--stop", STOP, "--trials", 10, "--workers", 2, "--output", ssv)
     assert run.returncode == 0, run.stderr
+    assert "the hold-out (never tuned on), at the reported point:" in run.stdout
+    assert sum(line.startswith("| hold-out ") for line in run.stdout.splitlines()) == 16
     last = run.stdout.splitlines()[-1]
-    match = re.fullmatch(r"best: (?P<sets>.*) \(worst max \|e\| (?P<worst>\S+) N over 6 cases at h = 0.001 s\)", last)
+    match = re.fullmatch(r"best: (?P<sets>.*) \(worst max \|e\| (?P<worst>\S+) N over 6 cases at h = 0.001 s; "
+                         r"hold-out: 16 cases, worst max \|e\| \S+ N, every constraint met\)", last)
     assert match, last
     return match["sets"].split(), float(match["worst"]), ssv
 
