@@ -55,30 +55,44 @@ TUNED_PI = {
     "loadcell": {
         1e-3: {"controller.Kp": 0.64616, "controller.Ki": 85.9029, "controller.filter_cutoff": 302.019,
                "worst": 0.669563},
+        2e-3: {"controller.Kp": 0.731607, "controller.Ki": 78.0348, "controller.filter_cutoff": 225.029,
+               "worst": 0.743853},
     },
     "noisy": {
         1e-3: {"controller.Kp": 0.482325, "controller.Ki": 60.2785, "controller.filter_cutoff": 326.076,
                "worst": 1.3693},
+        2e-3: {"controller.Kp": 0.681158, "controller.Ki": 47.2553, "controller.filter_cutoff": 440.294,
+               "worst": 1.73826},
     },
     "very-noisy": {
         1e-3: {"controller.Kp": 0.333403, "controller.Ki": 28.5189, "controller.filter_cutoff": 196.5,
                "worst": 3.18765},
+        2e-3: {"controller.Kp": 0.316978, "controller.Ki": 19.176, "controller.filter_cutoff": 565.639,
+               "worst": 4.76897},
     },
     "adc16": {
         1e-3: {"controller.Kp": 0.545063, "controller.Ki": 67.3, "controller.filter_cutoff": 384.946,
                "worst": 0.868578},
+        2e-3: {"controller.Kp": 0.729475, "controller.Ki": 69.7334, "controller.filter_cutoff": 235.05,
+               "worst": 0.95478},
     },
     "delay1": {
         1e-3: {"controller.Kp": 0.855283, "controller.Ki": 92.6927, "controller.filter_cutoff": 724.966,
                "worst": 1.57108},
+        2e-3: {"controller.Kp": 0.598722, "controller.Ki": 56.1186, "controller.filter_cutoff": 862.111,
+               "worst": 3.07736},
     },
     "delayed": {
         1e-3: {"controller.Kp": 0.269021, "controller.Ki": 36.7117, "controller.filter_cutoff": 996.988,
                "worst": 3.23001},
+        2e-3: {"controller.Kp": 0.481196, "controller.Ki": 28.4776, "controller.filter_cutoff": 731.496,
+               "worst": 6.12636},
     },
     "rig": {
         1e-3: {"controller.Kp": 0.492805, "controller.Ki": 32.1366, "controller.filter_cutoff": 643.558,
                "worst": 2.34831},
+        2e-3: {"controller.Kp": 0.275725, "controller.Ki": 22.734, "controller.filter_cutoff": 581.492,
+               "worst": 4.22874},
     },
 }
 
