@@ -21,7 +21,7 @@ than today's (no sample at the valve's limit after 2 s): they meet both.
 with its low-pass on F_meas, are what
 
     ehsfmu tune ssp/native/EHSForceControl_PI.ssp --sensor CONDITION --param controller.Kp=0.01:3 \
-        --param controller.Ki=1:300 --param controller.filter_cutoff=0:500 --step H --seed 0 --workers 2
+        --param controller.Ki=1:300 --param controller.filter_cutoff=1:1000 --step H --seed 0 --workers 2
 
 printed (the default cases with the condition's sensor, a noise seed per case, 16 hold-out draws checked):
 :data:`TUNED_PI_SENSOR_STEPS` lists the conditions and steps tuned; the others are missing
