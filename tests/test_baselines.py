@@ -400,3 +400,15 @@ def test_every_tuned_pi_the_docs_quote_is_the_one_of_the_studies():
             quoted.setdefault((float(kp), float(ki)), set()).add(page.name)
     assert len(quoted) >= 2  # the pages quote the tuned PI at 1e-4 s and 1e-3 s
     assert {pair: pages for pair, pages in quoted.items() if pair not in tuned} == {}
+
+
+def test_the_rate_study_s_tuned_pi_is_the_one_tuned_for_its_sensor():
+    from ehsfmu.studies.baselines import tuned_pi
+    from ehsfmu.studies.rate import FORMS
+
+    tuned = next(form for form in FORMS if form.name == "tuned PI")
+    assert tuned.values(1e-3) == tuned_pi(1e-3) == tuned.values(1e-3, "ideal")
+    assert tuned.values(1e-3, "noisy") == tuned_pi(1e-3, "noisy") != tuned_pi(1e-3)
+    assert tuned.values(1e-3, "noisy")["controller.filter_cutoff"] > 0.0
+    classical = next(form for form in FORMS if form.name == "classical PI")
+    assert classical.values(1e-3, "noisy") == {}  # the packages' default gains whatever the sensor
