@@ -299,6 +299,10 @@ class ControllerParameters:
                                  "included (design 1; 0: a perfect sensor)", low=0.0, low_open=False, high=1e4)
     measurement_delay: int = _field(0, "", "whole communication steps by which the force reading lags the "
                                     "force (design 1)", low=0, low_open=False, high=16)
+    disturbance_drift: float = _field(300.0, "N/s3", "second derivative of the force-rate error that design 1's force "
+                                      "estimator follows (with a told sensor: sets the estimator's bandwidth against "
+                                      "sensor_noise; about 0.2 max|d3F_ref/dt3| for a 20 % model error: 320 on fig3)",
+                                      low=0.0, high=1e9)
 
     def __post_init__(self):
         validate(self)

@@ -104,7 +104,8 @@ from .plant import coupling_gains
 
 __all__ = ["VALIDATED_STEPS", "start_transient_rhs", "feedback_schedule", "implicit_gains", "implicit_reaching", "slow_gain",
            "feedforward", "held_feedback", "backward_derivatives", "SampledHOSMC", "controller_model", "step_warning",
-           "controller_step_warning"]
+           "controller_step_warning", "told_sensor", "estimator_limited_gains", "estimator_bandwidth", "estimator_gains", "ESTIMATOR_CAP",
+           "RICCATI_ITERATIONS"]
 
 #: Communication steps [s] over which each form was shown to hold (ehsfmu.studies.rate: it tracks, no
 #: failure, no chatter on the nominal cases, the ±20 % draws and the realistic actuator; the paper's
@@ -112,6 +113,10 @@ __all__ = ["VALIDATED_STEPS", "start_transient_rhs", "feedback_schedule", "impli
 #: ``design = 0`` by ``disturbance_rejection``.
 VALIDATED_STEPS = {"sampled-data": (1e-4, 2e-3), "paper": (0.0, 1e-4), "integral": (0.0, 2e-4),
                    "extended-state observer": (0.0, 2e-4)}
+#: The force estimator's bandwidth at most this over the feedback period [1].
+ESTIMATOR_CAP = 0.1
+#: Iterations of the discrete Riccati equation at most (the gains converge long before).
+RICCATI_ITERATIONS = 200000
 
 
 def start_transient_rhs(t: float, deviation, pole: float) -> tuple[float, float, float]:
@@ -139,6 +144,16 @@ def implicit_gains(period: float, p: ControllerParameters) -> tuple[float, float
     lam = p.sampled_bandwidth / delay
     q = period * lam / (1.0 + period * lam)
     return 2.0 * q, q * q, p.reaching_ratio * lam, lam
+
+
+def estimator_limited_gains(period: float, bandwidth: float, p: ControllerParameters
+                            ) -> tuple[float, float, float, float]:
+    """:func:`implicit_gains` with the surface's pole no faster than the force estimator's ``bandwidth``."""
+    beta1, beta2, Gamma, lam = implicit_gains(period, p)
+    if lam <= bandwidth:
+        return beta1, beta2, Gamma, lam
+    q = period * bandwidth / (1.0 + period * bandwidth)
+    return 2.0 * q, q * q, p.reaching_ratio * bandwidth, bandwidth
 
 
 def implicit_reaching(s: float, period: float, Gamma: float, rho: float) -> float:
@@ -194,6 +209,52 @@ def held_feedback(latest: float, previous: float, within: int, samples: int) -> 
     against the feedforward's ramp draws a sawtooth: TV(Vin) 1.6x the need on some draws at 0.1 ms).
     """
     return previous + (latest - previous) * ((within + 0.5) / samples)
+
+
+def told_sensor(p: ControllerParameters) -> bool:
+    """Whether the design is told a sensor other than a perfect one (``sensor_noise`` or ``measurement_delay``)."""
+    return p.sensor_noise > 0.0 or p.measurement_delay > 0
+
+
+def estimator_bandwidth(step: float, p: ControllerParameters) -> float:
+    """:math:`\\omega_f` [rad/s] of the force estimator: the noise bound against the drift bound, capped."""
+    period = feedback_schedule(step, p)[1]
+    cap = ESTIMATOR_CAP / period
+    if p.sensor_noise <= 0.0:
+        return cap
+    balanced = (6.0 * p.disturbance_drift / (p.sensor_noise * math.sqrt(step))) ** (2.0 / 7.0)
+    return balanced if balanced < cap else cap
+
+
+def estimator_gains(step: float, bandwidth: float) -> tuple[float, float, float]:
+    """``(k_F, k_b, k_c)``: the steady-state Kalman gains of the force estimator at ``step`` for ``bandwidth``.
+
+    The discrete Riccati equation of the model :math:`F_{k+1} = F_k + h(r_k + b_k)`,
+    :math:`b_{k+1} = b_k + hc_k`, :math:`c_{k+1} = c_k + w_k`, :math:`y_k = F_k + n_k` with
+    :math:`\\mathrm{var}\\,n = 1`, :math:`\\mathrm{var}\\,w = \\omega_f^6h^2`, iterated from
+    :math:`P = \\mathrm{diag}(1, 0, 0)` until the gains stop changing.
+    """
+    q = bandwidth * bandwidth * bandwidth * step
+    q = q * q
+    h = step
+    # the prior's covariance, upper triangle; first: the force known to the reading's noise
+    p11, p12, p13, p22, p23, p33 = 1.0, 0.0, 0.0, 0.0, 0.0, q
+    k1, k2, k3 = 0.0, 0.0, 0.0
+    for _ in range(RICCATI_ITERATIONS):
+        innovation = p11 + 1.0
+        n1, n2, n3 = p11 / innovation, p12 / innovation, p13 / innovation
+        m11, m12, m13 = p11 - n1 * p11, p12 - n1 * p12, p13 - n1 * p13
+        m22, m23, m33 = p22 - n2 * p12, p23 - n2 * p13, p33 - n3 * p13
+        p11 = m11 + h * (2.0 * m12 + h * m22)
+        p12 = (m12 + h * m22) + h * (m13 + h * m23)
+        p13 = m13 + h * m23
+        p22 = (m22 + h * m23) + h * (m23 + h * m33)
+        p23 = m23 + h * m33
+        p33 = m33 + q
+        if abs(n1 - k1) <= 1e-15 * n1 and abs(n2 - k2) <= 1e-15 * abs(n2) and abs(n3 - k3) <= 1e-15 * abs(n3):
+            return n1, n2, n3
+        k1, k2, k3 = n1, n2, n3
+    return k1, k2, k3
 
 
 def step_warning(step: float, p: ControllerParameters) -> str | None:
@@ -262,6 +323,13 @@ class SampledHOSMC:
         self.feedback = 0.0       # v_j, held over the feedback period
         self.previous_feedback = 0.0
         self.limited = 0
+        # the force estimator (a told sensor): its gains (set by the first advance), its estimate of the force
+        # and the force-rate error at the reading's instant, and the slow model's force rates k_v u of the
+        # last d + 1 samples (newest first)
+        self.estimator = (0.0, 0.0, 0.0)
+        self.filtered = (0.0, 0.0, 0.0)
+        self.rates = (0.0,) * (p.measurement_delay + 1)
+        self.force_estimate = x0[0]
 
     def state_estimate(self) -> tuple[float, float, float]:
         """:math:`(\\hat F, \\hat{\\dot F}, \\hat F_h)` of the observer."""
@@ -283,11 +351,30 @@ class SampledHOSMC:
             return (r0, 0.0, 0.0, 0.0)
         return backward_derivatives((r0, *self.history), self.step)
 
+    def _estimate(self, reading: float) -> tuple[tuple[float, float, float], float]:
+        """``((F, b, c) at the reading's instant, F now)``: the estimator's update with ``reading``, then its
+        prediction over the delay with the inputs applied since."""
+        if self.samples == 0 or self.step <= 0.0:
+            return (reading, 0.0, 0.0), reading
+        h, delay = self.step, self.params.measurement_delay
+        gain_force, gain_drift, gain_slope = self.estimator
+        force, drift, slope = self.filtered
+        force, drift = force + h * (self.rates[delay] + drift), drift + h * slope
+        innovation = reading - force
+        estimate = (force + gain_force * innovation, drift + gain_drift * innovation, slope + gain_slope * innovation)
+        force, drift, slope = estimate
+        for rate in reversed(self.rates[:delay]):  # the inputs since the reading's instant, oldest first
+            force, drift = force + h * (rate + drift), drift + h * slope
+        return estimate, force
+
     def _feedback(self, error: float, force: float) -> tuple[float, tuple[float, float], float]:
         """``(v_j, sums after the period, s_j)`` of the implicit law at a feedback instant."""
         p = self.params
         period = feedback_schedule(self.step, p)[1]
-        beta1, beta2, Gamma, lam = implicit_gains(period, p)
+        if told_sensor(p):
+            beta1, beta2, Gamma, lam = estimator_limited_gains(period, estimator_bandwidth(self.step, p), p)
+        else:
+            beta1, beta2, Gamma, lam = implicit_gains(period, p)
         sigma1, sigma2 = self.sums
         s = error + beta1 * sigma1 + beta2 * sigma2
         predicted = (1.0 + beta1) * error + (beta1 + beta2) * sigma1 + beta2 * sigma2
@@ -312,7 +399,10 @@ class SampledHOSMC:
         pole = 3.0 * p.a
         model = (ref[0] + deviation[0], ref[1] + deviation[1], ref[2] + deviation[2],
                  ref[3] + start_transient_rhs(0.0, deviation, pole)[2])
-        error = model[0] - measured_force
+        filtered, force = self.filtered, measured_force
+        if told_sensor(p):
+            filtered, force = self._estimate(measured_force)
+        error = model[0] - force
         feedback, previous, sums, s = self.feedback, self.previous_feedback, self.sums, self.s
         applied = feedback
         if self.step > 0.0:
@@ -340,6 +430,9 @@ class SampledHOSMC:
         self.v_in = v_in
         # The observer must see the input the plant gets, after the limit.
         self.u_applied = v_in * nominal.gamma if at_mid[1] < 0.0 else v_in
+        if told_sensor(p):
+            self.filtered, self.force_estimate = filtered, force
+            self.rates = (slow_gain(force, nominal) * self.u_applied, *self.rates[:-1])
         return v_in
 
     def advance(self, step: float) -> None:
@@ -353,6 +446,8 @@ class SampledHOSMC:
         self.estimate = estimate
         if self.step == 0.0:
             self.step = step
+            if told_sensor(p):
+                self.estimator = estimator_gains(step, estimator_bandwidth(step, p))
 
 
 def controller_model(params: ControllerParameters):
