@@ -172,7 +172,7 @@ def test_the_complete_csv_check_tells_a_row_cut_inside_its_final_field(tmp_path)
 
 
 @pytest.mark.fmu
-@pytest.mark.parametrize("args,text", [(("--output-interval", "1.5e-4"), "allowed a whole positive multiple"),
+@pytest.mark.parametrize("args,text", [(("--output-interval", "1.5e-4"), "is not a whole multiple of the step"),
                                        (("--output-interval", "0"), "allowed range > 0"),
                                        (("--step", "1e-300"), "allowed at most 1e+09 steps"),
                                        (("--stop", "1e12"), "allowed at most 1e+09 steps")])
