@@ -529,9 +529,9 @@ class CoSimulation:
         those outputs and its own outputs are read again; then every instance leaves
         initialization mode and the outputs at the start time are read. A source that comes
         later in the order gives the outputs it computed from its start inputs: for the
-        project's FMUs the final ones, since in initialization mode only the controllers'
-        outputs depend on inputs, and only the plant, whose outputs depend on none there,
-        takes a controller's output.
+        project's FMUs the final ones, since in initialization mode only the sensor's and the
+        controllers' outputs depend on inputs, both come after their sources in the order, and
+        only the plant, whose outputs depend on none there, takes a controller's output.
 
         A plan is ``(instance, direct, scaled)``: the connections into the instance as
         (target, source) columns, and those with a factor or offset as
