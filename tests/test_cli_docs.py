@@ -151,14 +151,15 @@ def test_the_value_references_of_the_import_table_are_the_native_fmus(root, buil
         assert (int(reference), causality) == (variables[name].valueReference, variables[name].causality), name
 
 
-def test_the_piobc_package_under_jacobi_fails_where_the_import_page_says_and_its_tuned_gains_run(root, built):
+def test_the_piobc_package_runs_under_jacobi_and_its_papers_gains_fail_where_the_import_page_says(root, built):
+    """The package binds the gains tuned at 1e-4 s (they run in every engine); the paper's set, applied from its
+    file, fails under Jacobi at the times the page gives."""
     import subprocess
     import sys
 
-    from ehsfmu.studies.baselines import tuned_piobc
-
     page = " ".join((root / "docs" / "import-into-other-tools.md").read_text().split())
     package = built / "ssp" / "native" / "EHSForceControl_PIOBC.ssp"
+    paper = ("--parameters", root / "ssp" / "fig3" / "PIOBC_paper.ssv")
 
     def simulate(*args):
         return subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(package), *map(str, args)],
@@ -166,17 +167,15 @@ def test_the_piobc_package_under_jacobi_fails_where_the_import_page_says_and_its
 
     failures = []
     for step in (1e-4, 2.5e-5):
-        run = simulate("--algorithm", "jacobi", "--step", step, "--stop", 1)
+        run = simulate(*paper, "--algorithm", "jacobi", "--step", step, "--stop", 1)
         assert run.returncode == 1 and "plant failed in doStep" in run.stderr, run.stderr
         failures.append(re.search(r"at t = (\S+) s", run.stderr)[1])
     assert f"at h = 1e-4 s the plant leaves the chamber volumes' range at t = {failures[0]} s, at 2.5e-5 s at " \
            f"{failures[1]} s" in page
-    tuned = [item for name, value in tuned_piobc(1e-4).items()
-             for item in ("--set", f"{name}={str(value).lower() if isinstance(value, bool) else value}")]
     errors = {}
     for label, options in (("jacobi", ("--algorithm", "jacobi")), ("gauss-seidel", ()),
                            ("libcosim", ("--engine", "libcosim"))):
-        run = simulate(*options, *tuned)
+        run = simulate(*options)
         assert run.returncode == 0, run.stderr
         errors[label] = re.search(r"max \|e\| after 2 s = (\S+) N", run.stdout)[1]
     assert errors["libcosim"] == errors["jacobi"]

@@ -3,8 +3,9 @@
 The packages ``EHSForceControlHF*.ssp`` limit the controller's output to the valve's ±10 V: HOSMC and
 PIOBC bind ``resources/<scenario>/<kind>_HF.ssv``, their kind's set plus ``saturate_output`` and
 ``Vmax`` (one set per component, which every SSP tool applies: libcosim reads only the first binding
-of a component), and the PI's defaults are that limit already. The paper's packages do not limit
-the output, so the reproduction of the paper is unchanged.
+of a component), and the PI's defaults are that limit already. The paper's package does not limit
+the output, so the reproduction of the paper is unchanged; the PIOBC package binds a tuned set, limited
+(it runs under Jacobi stepping), and its paper's set (``PIOBC_paper.ssv``) leaves the output unlimited.
 """
 from __future__ import annotations
 
@@ -85,12 +86,22 @@ def test_every_hf_package_limits_its_controller_to_the_valves_range_in_every_sce
     assert chosen.controller.Vmax == float(plant["valve_input_range"][1])
 
 
-@pytest.mark.parametrize("stem", ["EHSForceControl", "EHSForceControl_PIOBC"])
 @pytest.mark.parametrize("scenario", ["fig3", "fig6", "uncertain"])
-def test_the_papers_packages_leave_the_output_unlimited(native, stem, scenario):
-    controller = read_ssp(native / f"{stem}.ssp", scenario).component("controller").parameters
+def test_the_papers_packages_leave_the_output_unlimited(native, scenario):
+    controller = read_ssp(native / "EHSForceControl.ssp", scenario).component("controller").parameters
     assert "saturate_output" not in controller
-    assert scenario_parameters(native / f"{stem}.ssp", scenario).controller.saturate_output is False
+    assert scenario_parameters(native / "EHSForceControl.ssp", scenario).controller.saturate_output is False
+
+
+@pytest.mark.parametrize("scenario", ["fig3", "fig6", "uncertain"])
+def test_the_piobc_package_limits_its_tuned_default_and_the_papers_set_does_not(root, native, scenario):
+    """PIOBC's package binds the set tuned to run under Jacobi (±10 V); the paper's set, unlimited, is its own file."""
+    from ehsfmu.cosim.ssp import read_parameter_file
+
+    package = native / "EHSForceControl_PIOBC.ssp"
+    assert scenario_parameters(package, scenario).controller.saturate_output is True
+    paper = read_parameter_file(root / "ssp" / scenario / "PIOBC_paper.ssv")
+    assert scenario_parameters(package, scenario, paper).controller.saturate_output is False
 
 
 def test_the_papers_fig3_metrics_are_those_of_the_unlimited_setting(native):

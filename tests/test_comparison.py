@@ -15,10 +15,14 @@ from ehsfmu.studies.controllers import CONTROLLERS, controller_kind
 from ehsfmu.cosim.master import CoSimulation, simulate_ssp
 from ehsfmu.studies.metrics import time_into_band, tracking_metrics
 from ehsfmu.cosim.ssp import NS, read_ssp
+from ehsfmu.studies.piobc_sets import paper_piobc
 
 pytestmark = pytest.mark.fmu
 
 PACKAGES = {"HOSMC": "EHSForceControl", "PIOBC": "EHSForceControl_PIOBC", "PI": "EHSForceControl_PI"}
+#: What the paper's claims set on each package: PIOBC with the paper's gains (its package binds a set tuned to run
+#: under Jacobi stepping, ehsfmu.studies.piobc_sets), the others their package's own.
+PAPERS = {"HOSMC": {}, "PIOBC": paper_piobc(), "PI": {}}
 
 
 def _controller_element(root):
@@ -54,7 +58,7 @@ def test_the_ssds_differ_only_in_the_controller_component(root):
 @pytest.fixture(scope="module")
 def runs(built):
     """Every controller on both sinusoidal references, 10 s at the packages' own step."""
-    return {(kind, scenario): simulate_ssp(built / "ssp" / "native" / f"{stem}.ssp", scenario, stop=10.0)
+    return {(kind, scenario): simulate_ssp(built / "ssp" / "native" / f"{stem}.ssp", scenario, PAPERS[kind], stop=10.0)
             for kind, stem in PACKAGES.items() for scenario in ("fig3", "fig6")}
 
 
@@ -104,14 +108,15 @@ def test_on_fig6_neither_reaches_1_percent_at_this_step_and_hosmc_reaches_5_perc
 
 
 def test_on_fig6_at_a_quarter_of_the_step_hosmc_reaches_1_percent_and_piobc_does_not(built):
-    results = {kind: simulate_ssp(built / "ssp" / "native" / f"{PACKAGES[kind]}.ssp", "fig6", step=2.5e-5, stop=4.0)
+    results = {kind: simulate_ssp(built / "ssp" / "native" / f"{PACKAGES[kind]}.ssp", "fig6", PAPERS[kind], step=2.5e-5,
+                                  stop=4.0)
                for kind in ("HOSMC", "PIOBC")}
     hosmc, piobc = _metrics(results["HOSMC"]), _metrics(results["PIOBC"])
     assert hosmc.time_into_1pct < 1.0
     assert np.isnan(piobc.time_into_1pct) or piobc.time_into_1pct > hosmc.time_into_1pct
 
 
-def test_piobc_default_time_unit_gives_the_peak_voltage_of_hosmc(runs):
+def test_piobc_papers_time_unit_gives_the_peak_voltage_of_hosmc(runs):
     hosmc, piobc = _metrics(runs[("HOSMC", "fig3")]), _metrics(runs[("PIOBC", "fig3")])
     assert piobc.peak_vin == pytest.approx(hosmc.peak_vin, rel=0.05)
 
@@ -125,7 +130,7 @@ def test_the_pi_loop_stays_in_its_limit_and_tracks_fig3_within_1_percent(runs):
 
 
 def test_compare_gives_the_metrics_of_each_run(built, runs):
-    packages = [built / "ssp" / "native" / f"{stem}.ssp" for stem in PACKAGES.values()]
+    packages = [(built / "ssp" / "native" / f"{stem}.ssp", PAPERS[kind]) for kind, stem in PACKAGES.items()]
     rows = compare_systems(packages, "fig3", stop=10.0)
     assert [row.controller for row in rows] == list(PACKAGES)
     for row, kind in zip(rows, PACKAGES):

@@ -19,7 +19,10 @@ own package (the HOSMC package's siblings ``<stem>_PIOBC.ssp`` and ``<stem>_PI.s
 - realistic actuator: every controller on the higher-fidelity plant (``<stem>HF*.ssp``,
   :mod:`ehsfmu.models.plant_hf`) against the paper's plant, fig3 scenario.
 
-The metrics of every run go in ``metrics.md`` (:func:`ehsfmu.studies.metrics.markdown_table`).
+The metrics of every run go in ``metrics.md`` (:func:`ehsfmu.studies.metrics.markdown_table`);
+``rate.png``/``rate.md`` give every controller form against the step (:mod:`ehsfmu.studies.rate`) and
+``sensor.png``/``sensor.md`` the sampled-data design told its sensor against the PI tuned for the same
+sensor, at 1 ms (:mod:`ehsfmu.studies.sensor_study`).
 
 The runs are independent: :func:`figure_jobs` lists them, :func:`run_jobs` runs them on
 local worker processes (:mod:`ehsfmu.studies.pool`), then the figures are drawn. The
@@ -42,10 +45,13 @@ from .continuous_compiled import solve_closed_loop
 from .metrics import markdown_table, tracking_metrics
 from .pool import Failed, default_workers, prepared, run_tasks
 from .baselines import tuned_pi
+from .piobc_sets import paper_piobc
 from .scenarios import scenario_parameters
 
 __all__ = ["write_figures", "write_rate", "fair_packages", "RATE_DRAWS", "figure_jobs", "run_jobs", "Job", "baseline_packages", "hf_packages", "BASELINES",
-           "SIGN_SWITCHING", "METRICS_WINDOW", "EPS_SWEEP", "GAMMA_SWEEP", "COMPENSATED", "CONTINUOUS_MAX_STEP", "HF_VARIANTS"]
+           "SIGN_SWITCHING", "METRICS_WINDOW", "EPS_SWEEP", "GAMMA_SWEEP", "COMPENSATED", "CONTINUOUS_MAX_STEP", "HF_VARIANTS",
+           "BASELINE_SETTINGS", "HF_BASELINE_SETTINGS",
+           "write_sensor", "SENSOR_STEP", "SENSOR_SEEDS", "SENSOR_DRAWS"]
 
 #: Start of the steady window of metrics.md and of the panels "after 2 s" [s].
 METRICS_WINDOW = 2.0
@@ -59,6 +65,11 @@ PRELOAD = {"plant.L0": 0.005, "plant.P1_0": 1.206e5 * 0.005 / 2.463e-3}
 
 #: The baseline controllers of Figs. 2-6 (the package of each is ``<HOSMC stem>_<name>.ssp``).
 BASELINES = ("PIOBC", "PI")
+#: What each baseline's runs set on its package: PIOBC the paper's gains (its packages bind a set tuned to run
+#: under Jacobi, :mod:`ehsfmu.studies.piobc_sets`), on the realistic actuator with the output limited; the PI its
+#: package's classical-rule gains.
+BASELINE_SETTINGS = {"PIOBC": paper_piobc(), "PI": {}}
+HF_BASELINE_SETTINGS = {"PIOBC": paper_piobc(limited=True), "PI": {}}
 #: The disturbance-rejecting variants of HOSMC on the higher-fidelity plant, as a user selects them: the HF
 #: packages already limit the controller's output to the valve's ±10 V, which the variants need.
 HF_VARIANTS = {"HOSMC integral (1)": {"controller.disturbance_rejection": 1},
@@ -258,7 +269,7 @@ def figure_jobs(ssp, step: float, stop: float) -> dict[str, Job]:
     for scenario in ("fig3", "fig6"):
         both("", ssp, scenario)
         for name, package in baselines.items():
-            both(f", {name}", package, scenario)
+            both(f", {name}", package, scenario, BASELINE_SETTINGS[name])
         for name, (package, parameters) in fair.items():
             jobs[f"{scenario} co-simulation, {name}"] = Job("co-simulation", package, scenario, step, stop, parameters)
     jobs["fig3 co-simulation, sign switching"] = Job("co-simulation", ssp, "fig3", step, stop, SIGN_SWITCHING)
@@ -269,7 +280,8 @@ def figure_jobs(ssp, step: float, stop: float) -> dict[str, Job]:
     jobs["uncertain co-simulation, compensated"] = Job("co-simulation", ssp, "uncertain", step, stop, COMPENSATED)
     jobs["saturated co-simulation (±10 V)"] = Job("co-simulation", ssp, "saturated", step, stop)
     for name, package in hf_packages(ssp).items():
-        jobs[f"fig3 co-simulation, HF plant, {name}"] = Job("co-simulation", package, "fig3", step, stop)
+        jobs[f"fig3 co-simulation, HF plant, {name}"] = Job("co-simulation", package, "fig3", step, stop,
+                                                            HF_BASELINE_SETTINGS.get(name, {}))
         if name == "HOSMC":
             for variant, parameters in HF_VARIANTS.items():
                 jobs[f"fig3 co-simulation, HF plant, {variant}"] = Job("co-simulation", package, "fig3", step, stop,
@@ -579,7 +591,8 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
     if failures is None:
         return _write_tables(written, outdir, ssp, step, stop, runs, jobs, workers, log)
     for name, write in (("metrics.md", lambda: _write_table(outdir, step, stop, runs, jobs)),
-                        ("rate", lambda: write_rate(outdir, ssp, workers, log, stop))):
+                        ("rate", lambda: write_rate(outdir, ssp, workers, log, stop)),
+                        ("sensor", lambda: write_sensor(outdir, ssp, workers, log, stop))):
         try:
             written += write()
         except (ValueError, RuntimeError) as error:
@@ -595,6 +608,7 @@ def write_figures(outdir, ssp, step: float = 1e-4, stop: float = 10.0, log=print
 def _write_tables(written, outdir, ssp, step, stop, runs, jobs, workers, log) -> list[Path]:
     written += _write_table(outdir, step, stop, runs, jobs)
     written += write_rate(outdir, ssp, workers, log, stop)
+    written += write_sensor(outdir, ssp, workers, log, stop)
     return written
 
 
@@ -611,7 +625,8 @@ def _write_table(outdir, step, stop, runs, jobs) -> list[Path]:
     table = outdir / "metrics.md"
     header = (f"Metrics (co-simulation h = {step:g} s, Gauss-Seidel, {stop:g} s; continuous solve "
               "rtol 1e-8, largest step 1 ms, sampled every communication step). Rows name their controller "
-              "when it is not HOSMC (PIOBC: the reconstruction of the paper's baseline with the paper's gains; "
+              "when it is not HOSMC (PIOBC: the reconstruction of the paper's baseline with the paper's gains, set "
+              "explicitly: its packages bind gains tuned at 1e-4 s, which run under Jacobi stepping as well; "
               "PI: the industrial loop, ±10 V, with its classical-rule gains Kp 0.136 V/N, Ki 0.671 V/(N s), "
               "untuned; tuned PI: its gains tuned by ehsfmu tune at this step over the default cases, the fair "
               "baseline; sampled-data HOSMC: design 1); rows marked compensated use HOSMC's "
@@ -635,9 +650,7 @@ def write_rate(outdir, ssp, workers: int | None = None, log=print, stop: float =
     """
     from .rate import plot_rate, rate_study, rate_table
 
-    folder = Path(ssp).parent
-    if not (folder / "EHSForceControl_Sampled.ssp").is_file() or folder.name not in ("native", "fmi3"):
-        folder = folder / "native"
+    folder = _native_folder(ssp)
     if not (folder / "EHSForceControl_Sampled.ssp").is_file():
         log(f"  rate.png not written: no native packages in {folder}")
         return []
@@ -647,6 +660,42 @@ def write_rate(outdir, ssp, workers: int | None = None, log=print, stop: float =
     (outdir / "rate.md").write_text(rate_table(points, RATE_DRAWS))
     plot_rate(points, outdir / "rate.png")
     return [outdir / "rate.png", outdir / "rate.md"]
+
+
+def _native_folder(ssp) -> Path:
+    """The folder of compiled packages for the studies beside ``ssp``: its own, or its ``native`` folder."""
+    folder = Path(ssp).parent
+    if not (folder / "EHSForceControl_Sampled.ssp").is_file() or folder.name not in ("native", "fmi3"):
+        folder = folder / "native"
+    return folder
+
+
+#: The sensor study of the figures: its step [s], noise realisations per case and ±20 % draws
+#: (benchmarks/bench_sensor.py runs more of each, at every step).
+SENSOR_STEP = 1e-3
+SENSOR_SEEDS = 1
+SENSOR_DRAWS = 4
+
+
+def write_sensor(outdir, ssp, workers: int | None = None, log=print, stop: float = 10.0) -> list[Path]:
+    """``sensor.png`` and ``sensor.md`` (:mod:`ehsfmu.studies.sensor_study`): the sampled-data design told its
+    sensor against the PI tuned for it, under each of
+    :data:`~ehsfmu.studies.sensor_study.FIGURE_CONDITIONS` at :data:`SENSOR_STEP`, on the native packages beside
+    ``ssp`` (as :func:`write_rate`), runs of ``stop`` s."""
+    from .sensor_study import FIGURE_CONDITIONS, plot_sensor, sensor_study, sensor_table
+
+    folder = _native_folder(ssp)
+    if not (folder / "EHSForceControl_Sampled.ssp").is_file():
+        log(f"  sensor.png not written: no native packages in {folder}")
+        return []
+    log(f"sensor study: {len(FIGURE_CONDITIONS)} sensor conditions, the design and the PI at "
+        f"h = {SENSOR_STEP:g} s, {SENSOR_DRAWS} draws on {folder} ...")
+    points = sensor_study(folder, FIGURE_CONDITIONS, steps=(SENSOR_STEP,), seeds=SENSOR_SEEDS, draws=SENSOR_DRAWS,
+                          stop=stop, workers=workers or default_workers())
+    outdir = Path(outdir)
+    (outdir / "sensor.md").write_text(sensor_table(points, SENSOR_DRAWS, SENSOR_SEEDS))
+    plot_sensor(points, outdir / "sensor.png", step=SENSOR_STEP)
+    return [outdir / "sensor.png", outdir / "sensor.md"]
 
 
 def hf_packages(ssp) -> dict[str, Path]:

@@ -191,51 +191,73 @@ def sensor_table(points: list[SensorPoint], draws: int, seeds: int, holdout: int
 
 
 def plot_sensor(points: list[SensorPoint], path, step: float = 1e-3) -> None:
-    """``sensor.png``: worst true max |e| and valve travel against σ and against the delay, at ``step``."""
+    """``sensor.png``: worst true max |e| and valve travel against σ and against the delay, at ``step``.
+
+    Each row shares its y axis, so the two axes of a quantity compare at a glance; one legend above
+    the panels names the controllers and the line styles (solid: the nominal cases, dashed: the
+    realistic actuator).
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import FuncFormatter
 
     at = [p for p in points if abs(p.step - step) <= 1e-12]
-    fig, axes = plt.subplots(2, 2, figsize=(12, 7.5))
-    axis_sets = ((NOISE_AXIS, [SENSOR_CONDITIONS[c].noise_std for c in NOISE_AXIS], "noise σ [N]", "symlog"),
-                 (DELAY_AXIS, [SENSOR_CONDITIONS[c].delay_samples for c in DELAY_AXIS], "delay [steps]", "linear"))
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7.8), sharey="row")
+    axis_sets = ((NOISE_AXIS, [SENSOR_CONDITIONS[c].noise_std for c in NOISE_AXIS], "noise σ [N]", "symlog",
+                  "against the noise (no delay)"),
+                 (DELAY_AXIS, [SENSOR_CONDITIONS[c].delay_samples for c in DELAY_AXIS], "delay [steps]", "linear",
+                  "against the delay (no noise)"))
     styles = {DESIGN: ("tab:blue", "o"), PI: ("tab:orange", "s"), PI_IDEAL: ("tab:gray", "^")}
-    for column, (names, xs, label, scale) in enumerate(axis_sets):
-        for row, (attribute, ylabel) in enumerate((("error", "worst true max |e| after 2 s [N]"),
-                                                   ("travel", "worst valve travel TV(Vin) after 2 s [V]"))):
+    drawn = []
+    for column, (names, xs, label, scale, title) in enumerate(axis_sets):
+        for row, attribute in enumerate(("error", "travel")):
             ax = axes[row][column]
             for form in (DESIGN, PI, PI_IDEAL):
                 mine = {p.condition: p for p in at if p.form == form and p.condition in names}
                 if not mine:
                     continue
+                drawn.append(form)
+                shown = [c for c in names if c in mine]
                 x = [v for c, v in zip(names, xs) if c in mine]
+                colour, marker = styles[form]
                 for group, ls in (("nominal", "-"), ("realistic", "--")):
                     if attribute == "travel" and group == "realistic":
                         continue
-                    y = [min(mine[c].worst(group) if attribute == "error" else mine[c].travel, 1e4)
-                         for c in names if c in mine]
-                    colour, marker = styles[form]
-                    ax.plot(x, y, ls, color=colour, marker=marker,
-                            label=f"{form}" + ("" if attribute == "travel" else f", {group}"))
-                    for c, xv, yv in zip([c for c in names if c in mine], x, y):
+                    y = [min(mine[c].worst(group) if attribute == "error" else mine[c].travel, 1e4) for c in shown]
+                    ax.plot(x, y, ls, color=colour, marker=marker)
+                    for c, xv, yv in zip(shown, x, y):
                         if not mine[c].holds:
                             ax.plot(xv, yv, marker, color="none", markeredgecolor="red", markersize=11)
             ax.set_yscale("log")
+            # plain numbers, the minor ticks labelled at 2 and 5 only: a row can span less than a decade
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            labelled = "25" if attribute == "travel" else ""
+            ax.yaxis.set_minor_formatter(FuncFormatter(
+                lambda v, _, labelled=labelled: f"{v:g}" if f"{v:.0e}"[0] in labelled else ""))
             if scale == "symlog":
                 ax.set_xscale("symlog", linthresh=0.1)
-                ax.set_xticks(xs)
-                ax.set_xticklabels([f"{v:g}" for v in xs])
+                ax.set_xlim(-0.01, xs[-1] * 1.15)
             else:
-                ax.set_xticks(xs)
+                ax.set_xlim(xs[0] - 0.1, xs[-1] + 0.1)
+            ax.set_xticks(xs)
+            ax.set_xticklabels([f"{v:g}" for v in xs])
             ax.set_xlabel(label)
-            ax.set_ylabel(ylabel)
+            if row == 0:
+                ax.set_title(title, fontsize=10)
             ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="upper left")
-    axes[1][0].legend(fontsize=7, loc="upper left")
+    axes[0][0].set_ylabel("worst true max |e| after 2 s [N]")
+    axes[1][0].set_ylabel("worst valve travel TV(Vin) after 2 s [V]")
+    handles = [Line2D([], [], color=styles[form][0], marker=styles[form][1], label=form)
+               for form in dict.fromkeys(drawn)]
+    handles += [Line2D([], [], color="k", ls="-", label="nominal cases (fig3, fig6, uncertain)"),
+                Line2D([], [], color="k", ls="--", label="realistic actuator (fig3, fig6; error only)"),
+                Line2D([], [], color="none", marker="o", markeredgecolor="red", markersize=9,
+                       label="fails, leaves the valve or reaches ±10 V after 2 s")]
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.955), ncol=3, fontsize=8, frameon=False)
     fig.suptitle(f"With a real sensor at h = {step * 1e3:g} ms: the sampled-data design told its sensor against the "
-                 "PI tuned for it (true force; red ring: fails, leaves the valve or reaches ±10 V after 2 s)",
-                 fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
+                 "PI tuned for the same sensor (errors of the true force plant.F)", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
     fig.savefig(path, dpi=110)
     plt.close(fig)
