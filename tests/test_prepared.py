@@ -202,3 +202,15 @@ def test_the_documented_example_runs(native_ssp, root, tmp_path, monkeypatch, ca
     errors = [float(line.split()[1]) for line in printed[1:]]
     assert errors[1] == pytest.approx(3.0948, abs=1e-3) and errors[0] != errors[1] != errors[2]
     assert (tmp_path / "run.csv").stat().st_size > 0
+
+
+def test_a_loaded_system_leaves_no_copy_of_its_fmus_behind_closed_or_not(native_ssp, tmp_path, monkeypatch):
+    # a worker's prepared package is never closed and exit_process skips what is left: the copies must
+    # be gone once the system is loaded
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    system = PreparedSystem(native_ssp, "fig3")
+    system.run(stop=0.01)
+    assert not list(tmp_path.glob("ehsfmu_cosim_*/*")), "the FMU copies of a loaded system are still on disk"
+    system.close()

@@ -319,9 +319,15 @@ class CoSimulation:
         self.parameters = dict(parameters or {})
         self._workdir = Path(tempfile.mkdtemp(prefix="ehsfmu_cosim_"))
         self._model_descriptions = {}
-        with zipfile.ZipFile(self.system.path) as archive:
-            for component in self.system.components:
-                self._model_descriptions[component.name] = self._read_fmu(archive, component)
+        try:
+            with zipfile.ZipFile(self.system.path) as archive:
+                for component in self.system.components:
+                    self._model_descriptions[component.name] = self._read_fmu(archive, component)
+        finally:
+            # the copies are read and extracted (instances.extracted, removed at the process's exit): nothing
+            # reads them again, and a process that never closes the system (a worker's prepared package, an
+            # exit by exit_process) would leave them behind
+            shutil.rmtree(self._workdir, ignore_errors=True)
         self._check_parameters()
 
     # ---- loading -------------------------------------------------------------------------
