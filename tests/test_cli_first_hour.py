@@ -256,8 +256,9 @@ def test_the_command_line_page_quotes_the_lines_the_commands_print(native_ssp, t
 
 @pytest.mark.fmu
 def test_the_command_line_page_counts_the_figures_runs(native_ssp):
-    from ehsfmu.studies.figures import FIGURES, RATE_DRAWS, figure_jobs
+    from ehsfmu.studies.figures import FIGURES, RATE_DRAWS, SENSOR_DRAWS, SENSOR_SEEDS, figure_jobs
     from ehsfmu.studies.rate import FORMS, STEPS
+    from ehsfmu.studies.sensor_study import FIGURE_CONDITIONS
     from ehsfmu.studies.tuning import default_cases
 
     page = _command_line_page()
@@ -268,6 +269,11 @@ def test_the_command_line_page_counts_the_figures_runs(native_ssp):
     cases = len(default_cases(native_ssp.with_name("EHSForceControl_Sampled.ssp"), RATE_DRAWS))
     runs = len(FORMS) * len(STEPS) * cases
     assert f"the rate study's {runs} runs ({len(FORMS)} forms × {len(STEPS)} steps × {cases} cases)" in page
+    sensor_cases = len(default_cases(native_ssp.with_name("EHSForceControl_Sampled.ssp"), SENSOR_DRAWS))
+    sensor_runs = len(FIGURE_CONDITIONS) * 2 * sensor_cases * SENSOR_SEEDS
+    assert f"the sensor study's {sensor_runs} runs ({len(FIGURE_CONDITIONS)} conditions × 2 controllers × " \
+           f"{sensor_cases} cases" in page
+    assert ", ".join(f"`{c}`" for c in FIGURE_CONDITIONS[:-1]) + f" and `{FIGURE_CONDITIONS[-1]}`" in page
 
 
 def test_the_command_line_page_lists_every_sensor_condition_with_its_numbers():

@@ -31,6 +31,7 @@ def _controller_element(root):
 
 def _without_controller(root):
     root = copy.deepcopy(root)
+    root.attrib.pop("description")  # the PIOBC package's adds what its default set is and why (test below)
     elements = root.find("ssd:System/ssd:Elements", NS)
     elements.remove(_controller_element(root))
     return ET.tostring(root)
@@ -53,6 +54,9 @@ def test_the_ssds_differ_only_in_the_controller_component(root):
         assert len(_interface(controller)) == 6
         bindings = [(b.get("source"), b.get("prefix")) for b in controller.iter(f"{{{NS['ssd']}}}ParameterBinding")]
         assert bindings == [(f"resources/fig3/{kind}.ssv", None)]
+    descriptions = {kind: tree.get("description") for kind, tree in trees.items()}
+    assert descriptions["PI"] == descriptions["HOSMC"]
+    assert descriptions["PIOBC"].startswith(descriptions["HOSMC"] + "; ")
 
 
 @pytest.fixture(scope="module")

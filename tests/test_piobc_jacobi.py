@@ -82,8 +82,8 @@ def test_the_papers_set_of_every_scenario_is_the_fmus_defaults(root, scenario, s
 def test_the_package_says_what_the_papers_gains_do_under_jacobi(root, stem):
     description = ET.parse(root / "ssp" / f"{stem}.ssd").getroot().get("description")
     assert "Jacobi" in description and "paper's gains" in description
-    assert f"resources/SCENARIO/{PAPER_FILE[stem]}" in description
-    assert "0.2205 s" in description
+    assert "resources/SCENARIO/PIOBC_paper.ssv" in description and PAPER_FILE[stem] in description
+    assert "0.2205 s" in description and "parameter_set" in description  # fmpy's simulate_ssp: no bindings
 
 
 # --- Jacobi through the command line --------------------------------------------------------
