@@ -12,7 +12,10 @@ Every comparison is exact (bit for bit, NaN equal to NaN), as in tests/test_nati
   per option set, every output and the whole state after every step;
 - the built FMUs (pythonfmu, native FMI 2.0 and FMI 3.0) with design = 1 through fmpy, each in closed
   loop with its own copy of the plant: the same outputs, bit for bit, at every step;
-- the continuous closed loop (Python and C) refuses design = 1.
+- the continuous closed loop (Python and C) refuses design = 1;
+- with a told sensor (sensor_noise > 0, measurement_delay > 0): the force estimator's bandwidth, its Riccati
+  gains (and those against scipy's discrete Riccati solution), its update and prediction over the delay, and
+  the closed loops with a noisy, delayed reading.
 """
 from __future__ import annotations
 
@@ -31,19 +34,41 @@ from ehsfmu.models.observers import oil_column_stiffness
 from ehsfmu.models.parameters import ActuatorParameters, ControllerParameters, PlantParameters
 from ehsfmu.models.plant import ChamberVolumeError, Plant
 from ehsfmu.models.reference import sine_reference
-from ehsfmu.models.sampled_control import (SampledHOSMC, backward_derivatives, controller_model, feedback_schedule,
+from ehsfmu.models.sampled_control import (SampledHOSMC, backward_derivatives, controller_model, estimator_bandwidth,
+                                           estimator_gains, estimator_limited_gains, feedback_schedule,
                                            feedforward, held_feedback, implicit_gains, implicit_reaching,
-                                           slow_gain, start_transient_rhs, step_warning)
-from native_hosmc import (D, D3, D4, FMU_PROTOTYPES, MESSAGE_SIZE, P_A, P_C, P_D, SIZE, STATUS,
-                          HOSMCControllerInstance, SampledHOSMCState, actuators, assert_identical, bind, bits,
-                          message_buffer, resolved_controller)
+                                           slow_gain, start_transient_rhs, step_warning, told_sensor)
+from native_hosmc import (D, D3, D4, FMU_PROTOTYPES, MESSAGE_SIZE, P_A, P_C, P_D, SIZE, STATUS, Controller,
+                          HOSMCControllerInstance, HOSMCControllerSignals, HOSMCState, SampledHOSMCState, actuators,
+                          assert_identical, bind, bits, message_buffer, resolved_controller)
 from sizes import examples, sized
 
-P_S = ctypes.POINTER(SampledHOSMCState)
+#: SAMPLED_MAX_DELAY of sampled_control.h: the longest measurement_delay (the field's range).
+MAX_DELAY = ControllerParameters.__dataclass_fields__["measurement_delay"].metadata["high"]
+
+
+class SampledState(SampledHOSMCState):
+    """The whole C struct SampledHOSMC: the shared mirror's fields, then the force estimator's."""
+    _fields_ = [("estimator", D3), ("filtered", D3), ("rates", D * (MAX_DELAY + 1)), ("force_estimate", D)]
+
+
+class ControllerInstance(ctypes.Structure):
+    """The C struct HOSMCControllerInstance of control.h with the whole SampledHOSMC."""
+    _fields_ = [("io", HOSMCControllerSignals), ("params", Controller), ("controller", HOSMCState),
+                ("sampled", SampledState)]
+
+
+def fmu(instance: ControllerInstance):
+    """``instance`` as the FMU part's argument type (its prefix mirror in native_hosmc)."""
+    return ctypes.cast(ctypes.pointer(instance), ctypes.POINTER(HOSMCControllerInstance))
+
+
+P_S = ctypes.POINTER(SampledState)
 P_INT = ctypes.POINTER(ctypes.c_int)
 #: The controller's state, attribute by attribute (Python's SampledHOSMC, C's SampledHOSMC).
 FIELDS = ("estimate", "gains", "v_in", "s", "u_applied", "measurement", "samples", "step", "history",
-          "derivatives_seen", "deviation", "sums", "feedback", "previous_feedback", "limited")
+          "derivatives_seen", "deviation", "sums", "feedback", "previous_feedback", "limited", "estimator", "filtered",
+          "rates", "force_estimate")
 #: The outputs of HOSMCController after Vin: _diagnostics(model) = (*state_estimate(), s).
 OUTPUTS = ("Vin", "xhat1", "xhat2", "xhat3", "s")
 OK, DISCARD, ERROR = 0, 1, 2
@@ -70,6 +95,11 @@ def c(native_models):
         "sampled_hosmc_feedback": (status, [P_S, P_C, D, D, P_D, P_D, P_D, text, SIZE]),
         "sampled_hosmc_sample": (status, [P_S, P_C, D, P_D, P_D, text, SIZE]),
         "sampled_hosmc_advance": (status, [P_S, P_C, D, text, SIZE]),
+        "told_sensor": (ctypes.c_int, [P_C]),
+        "estimator_bandwidth": (status, [D, P_C, P_D, text, SIZE]),
+        "estimator_gains": (None, [D, D, P_D]),
+        "estimator_limited_gains": (None, [D, D, P_C, P_D]),
+        "sampled_hosmc_estimate": (None, [P_S, P_C, D, P_D, P_D]),
     })
 
 
@@ -87,9 +117,12 @@ def call(function, *args):
 
 
 def python_state(model: SampledHOSMC) -> list:
+    """Every attribute as a flat list; the rates (measurement_delay + 1 of them) padded with C's zeros."""
     values = []
     for name in FIELDS:
         value = getattr(model, name)
+        if name == "rates":
+            value = (*value, *(0.0,) * (MAX_DELAY + 1 - len(value)))
         values.extend(value if isinstance(value, tuple) else (value,))
     return values
 
@@ -112,11 +145,11 @@ def assert_same_state(state: SampledHOSMCState, model: SampledHOSMC):
 
 def to_native(model: SampledHOSMC) -> SampledHOSMCState:
     """The C struct holding the Python controller's state."""
-    state = SampledHOSMCState()
+    state = SampledState()
     for name in FIELDS:
         value = getattr(model, name)
         if isinstance(value, tuple):
-            getattr(state, name)[:] = value
+            getattr(state, name)[:len(value)] = value
         else:
             setattr(state, name, value)
     return state
@@ -138,6 +171,11 @@ steps = st.one_of(st.floats(1e-5, 5e-3), st.sampled_from([1e-5, 1e-4, 5e-4, 1e-3
 valve_bandwidths = st.one_of(st.just(0.0), st.floats(1.0, 1e4), st.sampled_from([600.0, 1e-170]))
 
 
+# a told sensor half of the time: noise, delay or both (sigma down to where the bandwidth hits its cap or 0)
+sensor_noises = st.one_of(st.just(0.0), st.just(0.0), st.floats(1e-3, 10.0), st.sampled_from([1e-300, 0.5, 1e4]))
+measurement_delays = st.one_of(st.just(0), st.integers(0, MAX_DELAY))
+
+
 def sampled_controllers(max_step=st.floats(1e-6, 1e-2), x0=st.floats(-5e3, 5e3), valve=valve_bandwidths,
                         eps=st.floats(1e-3, 0.1)):
     """Valid parameter sets of design 1 over every option (1e-170 rad/s: w*w underflows, Python's
@@ -149,7 +187,8 @@ def sampled_controllers(max_step=st.floats(1e-6, 1e-2), x0=st.floats(-5e3, 5e3),
         sampled_bandwidth=st.floats(1e-3, 1.0), reaching_ratio=st.floats(1e-3, 100.0),
         implicit_switching_gain=st.one_of(st.just(0.0), st.floats(0.0, 1e5)),
         reference_derivatives=st.sampled_from([0, 1, 2]), valve_bandwidth=valve,
-        valve_damping=st.floats(1e-3, 3.0))
+        valve_damping=st.floats(1e-3, 3.0), sensor_noise=sensor_noises, measurement_delay=measurement_delays,
+        disturbance_drift=st.one_of(st.just(300.0), st.floats(1e-3, 1e6)))
 
 
 @st.composite
@@ -178,6 +217,10 @@ def sampled_states(draw, p: ControllerParameters) -> SampledHOSMC:
     model.sums = (draw(st.floats(-1e3, 1e3)), draw(st.floats(-1e6, 1e6)))
     model.feedback, model.previous_feedback = draw(st.floats(-20.0, 20.0)), draw(st.floats(-20.0, 20.0))
     model.limited = draw(st.sampled_from([-1, 0, 1]))
+    model.estimator = (draw(st.floats(0.0, 1.0)), draw(st.floats(0.0, 1e3)), draw(st.floats(0.0, 1e5)))
+    model.filtered = (draw(inside), draw(st.floats(-1e3, 1e3)), draw(st.floats(-1e5, 1e5)))
+    model.rates = tuple(draw(st.floats(-1e4, 1e4)) for _ in model.rates)
+    model.force_estimate = draw(inside)
     return model
 
 
@@ -350,13 +393,108 @@ def test_step_warning_names_the_range_of_each_form(c):
     assert c.step_warning(1e-3, to_ctypes(ControllerParameters(design=1)), message, MESSAGE_SIZE) == 0
 
 
+# ---- the force estimator of a told sensor -----------------------------------------------------
+
+@settings(max_examples=examples(300), deadline=None)
+@given(p=sampled_controllers())
+def test_told_sensor_is_the_python_test(c, p):
+    assert c.told_sensor(to_ctypes(p)) == int(told_sensor(p))
+
+
+@settings(max_examples=examples(500), deadline=None)
+@given(p=sampled_controllers(), step=st.one_of(steps, st.floats(1e-9, 1.0), st.sampled_from([0.0, -1e-3, 5e-324])))
+def test_estimator_bandwidth_is_bit_identical(c, p, step):
+    """omega_f for every step: the balance of noise and drift, its cap, the cap alone without noise; a zero or
+    too short step fails as feedback_schedule does, a negative one as math.sqrt does."""
+    value, message = D(), message_buffer()
+    status = c.estimator_bandwidth(step, to_ctypes(p), ctypes.byref(value), message, MESSAGE_SIZE)
+    check(status, message, call(estimator_bandwidth, step, p), [value.value])
+
+
+@settings(max_examples=examples(200), deadline=None)
+@given(p=sampled_controllers(), step=st.sampled_from([1e-4, 2e-4, 5e-4, 1e-3, 2e-3]))
+def test_estimator_gains_are_bit_identical(c, p, step):
+    bandwidth = estimator_bandwidth(step, p)
+    out = D3()
+    c.estimator_gains(step, bandwidth, out)
+    assert_identical(out, estimator_gains(step, bandwidth))
+
+
+@pytest.mark.parametrize("step", [1e-4, 2e-4, 5e-4, 1e-3, 2e-3])
+@pytest.mark.parametrize("noise", [0.0, 0.1, 0.5, 2.0])
+def test_estimator_gains_are_the_steady_state_kalman_gains(c, step, noise):
+    """The iterated Riccati equation against scipy's discrete algebraic Riccati solution of the same model."""
+    from scipy.linalg import solve_discrete_are
+
+    p = ControllerParameters(design=1, sensor_noise=noise, measurement_delay=1)
+    bandwidth = estimator_bandwidth(step, p)
+    transition = np.array([[1.0, step, 0.0], [0.0, 1.0, step], [0.0, 0.0, 1.0]])
+    reading = np.array([[1.0, 0.0, 0.0]])
+    process = np.diag([0.0, 0.0, (bandwidth ** 3 * step) ** 2])
+    prior = solve_discrete_are(transition.T, reading.T, process, np.eye(1))
+    expected = (prior @ reading.T).ravel() / (prior[0, 0] + 1.0)
+    out = D3()
+    c.estimator_gains(step, bandwidth, out)
+    assert list(out) == pytest.approx(expected, rel=1e-6)
+    # the estimator's error poles: inside the unit circle, none slower than its bandwidth allows
+    closed = (np.eye(3) - np.outer(expected, reading)) @ transition
+    radii = np.abs(np.linalg.eigvals(closed))
+    assert np.all(radii < 1.0)
+    assert np.all(radii <= math.exp(-0.4 * bandwidth * step))
+
+
+def test_estimator_bandwidth_falls_with_the_noise_and_is_capped(c):
+    """omega_f = (6 D / (sigma sqrt h))^(2/7): a quarter-power-like fall with sigma, the cap 0.1/T without noise."""
+    step = 1e-3
+    values = [estimator_bandwidth(step, ControllerParameters(design=1, sensor_noise=s)) for s in (0.1, 0.5, 2.0)]
+    assert values[0] > values[1] > values[2]
+    assert values[1] / values[2] == pytest.approx(4.0 ** (2.0 / 7.0))
+    assert estimator_bandwidth(step, ControllerParameters(design=1, measurement_delay=2)) == pytest.approx(100.0)
+    assert estimator_bandwidth(step, ControllerParameters(design=1, sensor_noise=1e-9)) == pytest.approx(100.0)
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(p=sampled_controllers(), period=st.floats(1e-6, 1e-1), bandwidth=st.floats(0.0, 1e4))
+def test_estimator_limited_gains_are_bit_identical(c, p, period, bandwidth):
+    out = D4()
+    c.estimator_limited_gains(period, bandwidth, to_ctypes(p), out)
+    expected = estimator_limited_gains(period, bandwidth, p)
+    assert_identical(out, expected)
+    assert expected[3] == min(implicit_gains(period, p)[3], bandwidth)
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(data=st.data(), p=sampled_controllers(), reading=st.floats(-3e3, 3e3))
+def test_estimate_is_bit_identical(c, data, p, reading):
+    """The update with the reading at its instant and the prediction over the delay, on drawn states."""
+    model = data.draw(sampled_states(p))
+    state, filtered, force = to_native(model), D3(), D()
+    c.sampled_hosmc_estimate(ctypes.byref(state), to_ctypes(p), reading, filtered, ctypes.byref(force))
+    expected = model._estimate(reading)
+    assert_identical((*filtered, force.value), (*expected[0], expected[1]))
+
+
+def test_the_prediction_over_the_delay_is_the_slow_model():
+    """With an exact slow model (no noise, a constant force-rate error) the estimate at the reading's instant
+    and its prediction over d samples of inputs are the slow model's force then and now."""
+    p = ControllerParameters(design=1, measurement_delay=3)
+    model = SampledHOSMC(p)
+    model.step, model.samples = 1e-3, 10
+    model.estimator = estimator_gains(1e-3, estimator_bandwidth(1e-3, p))
+    model.filtered, model.rates = (1000.0, 5.0, 0.0), (40.0, 30.0, 20.0, 10.0)
+    # the reading is the force 3 samples ago: 1000 + h (10 + 5)
+    estimate, now = model._estimate(1000.0 + 1e-3 * 15.0)
+    assert estimate == pytest.approx((1000.015, 5.0, 0.0), abs=1e-12)
+    assert now == pytest.approx(1000.015 + 1e-3 * (20.0 + 30.0 + 40.0 + 3 * 5.0), abs=1e-12)
+
+
 # ---- SampledHOSMC on drawn states --------------------------------------------------------------
 
 @settings(max_examples=examples(300), deadline=None)
 @given(p=sampled_controllers())
 def test_build_reset_and_state_estimate_are_the_python_constructors(c, p):
     """The state after SampledHOSMC(p) (gains, initial estimate of either observer) and its estimate."""
-    state, message, x = SampledHOSMCState(), message_buffer(), D3()
+    state, message, x = SampledState(), message_buffer(), D3()
     assert c.sampled_hosmc_build(ctypes.byref(state), to_ctypes(p), message, MESSAGE_SIZE) == OK
     model = SampledHOSMC(p)
     assert_same_state(state, model)
@@ -364,6 +502,8 @@ def test_build_reset_and_state_estimate_are_the_python_constructors(c, p):
     assert_identical(x, model.state_estimate())
     drawn = SampledHOSMC(p)
     drawn.samples, drawn.step, drawn.sums, drawn.limited = 7, 1e-3, (1.0, 2.0), 1
+    drawn.estimator, drawn.filtered, drawn.force_estimate = (0.1, 2.0, 30.0), (1.0, 2.0, 3.0), 4.0
+    drawn.rates = tuple(range(1, len(drawn.rates) + 1))
     dirty = to_native(drawn)
     c.sampled_hosmc_reset(ctypes.byref(dirty), to_ctypes(p))
     drawn.reset()
@@ -479,24 +619,31 @@ def test_a_chamber_volume_failure_in_sample_is_the_python_message_and_changes_no
 # ---- the FMU part in closed loop: HOSMCController_initialize/_step with design = 1 ----------------
 
 def run_loop(c, params: ControllerParameters, step: float, steps: int, offset=1200.0, amplitude=200.0, omega=2.0,
-             derivatives=True, plant_actuator=None):
+             derivatives=True, plant_actuator=None, noise=0.0, delay=0):
     """The C FMU part and the Python model of the adapter (controller_model) in closed loop with the paper's
     plant, as SampledController drives them: every output and the whole controller state compared after
     initialization and after every step. ``derivatives`` False leaves dF_ref .. d3F_ref unconnected (zero).
+
+    ``noise`` [N] and ``delay`` [samples]: the reading is the plant's force ``delay`` samples ago plus seeded
+    Gaussian noise of that standard deviation.
 
     Returns the number of steps completed (a numerical failure ends the run, in both alike, with the same
     message and state) and the Python model.
     """
     plant = Plant(PlantParameters(actuator=plant_actuator or ActuatorParameters()))
-    instance = HOSMCControllerInstance()
+    instance = ControllerInstance()
     instance.params = to_ctypes(params)
     message = message_buffer()
     model = controller_model(params)
     assert isinstance(model, SampledHOSMC)
 
+    readings = (noise * np.random.default_rng(7).standard_normal(steps + 1)).tolist()
+    forces = [plant.outputs()["F"]] * (delay + 1)
+
     def inputs(k):
         reference = sine_reference(k * step, offset, amplitude, omega)
-        values = (plant.outputs()["F"], *(reference if derivatives else (reference[0], 0.0, 0.0, 0.0)))
+        forces[:] = [plant.outputs()["F"], *forces[:-1]]
+        values = (forces[-1] + readings[k], *(reference if derivatives else (reference[0], 0.0, 0.0, 0.0)))
         for name, value in zip(("F_meas", "F_ref", "dF_ref", "d2F_ref", "d3F_ref"), values):
             setattr(instance.io, name, value)
         return values
@@ -515,7 +662,7 @@ def run_loop(c, params: ControllerParameters, step: float, steps: int, offset=12
 
     values = inputs(0)
     expected = call(publish, values)
-    compare(c.HOSMCController_initialize(ctypes.byref(instance), 0.0, message, MESSAGE_SIZE), expected)
+    compare(c.HOSMCController_initialize(fmu(instance), 0.0, message, MESSAGE_SIZE), expected)
     if expected[0] != OK:
         return 0, model
     assert_identical(instance.controller.estimate, (0.0, 0.0, 0.0))  # design 0's member is left alone
@@ -532,7 +679,7 @@ def run_loop(c, params: ControllerParameters, step: float, steps: int, offset=12
             return publish(values)
 
         expected = call(advance_and_publish)
-        status = c.HOSMCController_step(ctypes.byref(instance), k * step, step, message, MESSAGE_SIZE)
+        status = c.HOSMCController_step(fmu(instance), k * step, step, message, MESSAGE_SIZE)
         if expected[0] != OK:
             assert status == expected[0] and message.value.decode() == expected[1], f"step {k}"
             model.__dict__.update(snapshot)  # the harness restores the C instance too: not compared here
@@ -565,6 +712,23 @@ def test_the_fmu_part_runs_bit_identical_in_closed_loop(c, options, step):
     assert model.samples == steps + 1 and model.step == step
     if options["reference_derivatives"] != 2:
         assert model.derivatives_seen == 1
+
+
+SENSORS = [dict(sensor_noise=0.5), dict(measurement_delay=2), dict(sensor_noise=0.6, measurement_delay=1),
+           dict(sensor_noise=2.0, measurement_delay=16, disturbance_drift=5e3)]
+
+
+@pytest.mark.parametrize("options", OPTIONS[::5], ids=_option_id)
+@pytest.mark.parametrize("sensor", SENSORS, ids=lambda s: "-".join(f"{k}{v:g}" for k, v in s.items()))
+@pytest.mark.parametrize("step", [1e-3, 2e-4], ids=["h=1ms", "h=0.2ms"])
+def test_the_fmu_part_with_a_told_sensor_runs_bit_identical_in_closed_loop(c, options, sensor, step):
+    """2000 steps with a noisy, delayed reading, the design told it: exact, the estimator's state included."""
+    params = ControllerParameters(design=1, Vmax=3.0, xhat1_0=1000.0, xhat3_0=1010.0, **options, **sensor)
+    steps = sized(2000, 4000)
+    completed, model = run_loop(c, params, step, steps, derivatives=options["reference_derivatives"] != 2,
+                                noise=sensor.get("sensor_noise", 0.0), delay=sensor.get("measurement_delay", 0))
+    assert completed == steps
+    assert model.estimator[0] > 0.0 and len(model.rates) == params.measurement_delay + 1
 
 
 def test_reference_derivatives_auto_switches_to_the_inputs_when_they_appear(c):
@@ -602,14 +766,14 @@ def test_the_fmu_part_runs_bit_identical_on_drawn_parameters(c, params, step, of
 
 def test_the_fmu_part_of_design_0_is_unchanged_by_the_sampled_member(c):
     """design = 0 still runs HOSMC in `controller` and leaves `sampled` as it was (zero)."""
-    instance = HOSMCControllerInstance()
+    instance = ControllerInstance()
     instance.params = to_ctypes(ControllerParameters(xhat1_0=1000.0))
     instance.io.F_meas, instance.io.F_ref = 1000.0, 1200.0
     message = message_buffer()
-    assert c.HOSMCController_initialize(ctypes.byref(instance), 0.0, message, MESSAGE_SIZE) == OK
-    assert c.HOSMCController_step(ctypes.byref(instance), 0.0, 1e-4, message, MESSAGE_SIZE) == OK
+    assert c.HOSMCController_initialize(fmu(instance), 0.0, message, MESSAGE_SIZE) == OK
+    assert c.HOSMCController_step(fmu(instance), 0.0, 1e-4, message, MESSAGE_SIZE) == OK
     assert instance.controller.last_step == 1e-4 and instance.controller.estimate[0] != 0.0
-    assert native_state(instance.sampled) == native_state(SampledHOSMCState())
+    assert native_state(instance.sampled) == native_state(SampledState())
 
 
 # ---- the built FMUs: pythonfmu, native FMI 2.0, native FMI 3.0 with design = 1 ------------------

@@ -87,6 +87,38 @@ otherwise, clipped to :math:`\pm V_{max}` with ``saturate_output``. Anti-windup:
 cubic), for hosts that connect only F_ref; 0 (default) estimates them until any of the three
 inputs is non-zero, then uses the inputs.
 
+**A told sensor** (``sensor_noise`` :math:`\sigma` > 0 or ``measurement_delay`` d > 0; with both zero
+none of this runs and the design is the one above, bit for bit). The reading is
+:math:`y_k = F_{k-d} + n_k`, :math:`n_k` white of standard deviation :math:`\sigma` (quantization
+included). A steady-state Kalman filter on the slow model at the samples estimates the force, a
+force-rate error b (what the model misses: a parameter error, the oil column, friction) and its slope c:
+
+.. math::
+
+    F_{k+1} = F_k + h\,(r_k + b_k),\qquad b_{k+1} = b_k + h\,c_k,\qquad c_{k+1} = c_k + w_k,\qquad
+    r_k = k_v(\hat F_k)\,u_k,
+
+with :math:`u_k` the system input the plant gets (after the limit). With :math:`\mathrm{var}\,n = 1`
+and :math:`\mathrm{var}\,w = \omega_f^6h^2` (the continuous filter's poles then lie on a circle of
+radius :math:`\omega_f`) the gains :math:`(k_F, k_b, k_c)` solve the discrete Riccati equation,
+iterated once at the first step (:func:`estimator_gains`). The bandwidth balances the noise bound
+:math:`\sigma\sqrt{\omega_f h}` against the drift bound :math:`D/\omega_f^3` of a force-rate error
+whose second derivative is D = ``disturbance_drift`` (320 N/s³ for 20 % of Fig. 3's rate):
+
+.. math::
+
+    \omega_f = \min\Big(\big(\tfrac{6D}{\sigma\sqrt h}\big)^{2/7},\ \frac{0.1}{T}\Big)
+    \qquad(0.1/T\ \text{when}\ \sigma = 0;\ :func:`estimator_bandwidth`).
+
+Each sample updates the estimate at the reading's instant, :math:`\hat z \leftarrow \hat z^- +
+k\,(y_k - \hat F^-)`, and predicts over the delay with the d inputs applied since,
+:math:`\hat F_{now} = \hat F + h\sum (r_i + \hat b_i)` (:meth:`SampledHOSMC._estimate`); the law
+above runs on :math:`e = f - \hat F_{now}`, so the plant's true force tracks, not the delayed reading.
+The surface's pole is no faster than the estimator, :math:`\lambda = \min(\kappa/T_d, \omega_f)`
+(:func:`estimator_limited_gains`): beyond :math:`\omega_f` the feedback would only pass the noise on to
+the valve. What remains is the estimation error: on an exact model about
+:math:`\sigma\sqrt{\omega_f h}` in standard deviation, about four times that at its worst over 8 s.
+
 **Observer.** The high-gain observer (8) (or (34) with ``observer = 1``) runs beside the law with
 the applied input and the held sample, as in :class:`ehsfmu.models.control.HOSMC`: its estimate is
 the FMU's ``xhat1..3``; the law does not use it. The FMU's ``s`` is :math:`\lambda^2 s_j` [N/s²].
@@ -419,6 +451,11 @@ class SampledHOSMC:
         v_in = wanted
         if p.saturate_output:
             v_in = p.Vmax if wanted > p.Vmax else (-p.Vmax if wanted < -p.Vmax else wanted)
+        # The observer and the force estimator must see the input the plant gets, after the limit.
+        u_applied = v_in * nominal.gamma if at_mid[1] < 0.0 else v_in
+        rates = self.rates
+        if told_sensor(p):
+            rates = (slow_gain(force, nominal) * u_applied, *rates[:-1])
         # everything computed: store
         self.derivatives_seen = seen
         self.deviation = deviation
@@ -428,11 +465,8 @@ class SampledHOSMC:
         self.history = (reference[0], *self.history[:2])
         self.samples = self.samples + 1
         self.v_in = v_in
-        # The observer must see the input the plant gets, after the limit.
-        self.u_applied = v_in * nominal.gamma if at_mid[1] < 0.0 else v_in
-        if told_sensor(p):
-            self.filtered, self.force_estimate = filtered, force
-            self.rates = (slow_gain(force, nominal) * self.u_applied, *self.rates[:-1])
+        self.u_applied = u_applied
+        self.filtered, self.force_estimate, self.rates = filtered, force, rates
         return v_in
 
     def advance(self, step: float) -> None:
@@ -442,12 +476,14 @@ class SampledHOSMC:
         deviation = rk4_advance(start_transient_rhs, self.deviation, step, n, (3.0 * p.a,))
         estimate = rk4_advance(self.observer_rhs, self.estimate, step, n,
                                (self.measurement, self.u_applied, p.nominal, self.gains))
+        estimator = self.estimator
+        if self.step == 0.0 and told_sensor(p):
+            estimator = estimator_gains(step, estimator_bandwidth(step, p))
         self.deviation = deviation
         self.estimate = estimate
         if self.step == 0.0:
             self.step = step
-            if told_sensor(p):
-                self.estimator = estimator_gains(step, estimator_bandwidth(step, p))
+            self.estimator = estimator
 
 
 def controller_model(params: ControllerParameters):

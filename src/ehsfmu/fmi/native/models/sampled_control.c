@@ -35,6 +35,16 @@
  * Reference derivatives (reference_derivatives): 1 the inputs; 2 Newton's backward differences of the last
  * four F_ref samples; 0 the differences until a derivative input is non-zero, then the inputs.
  *
+ * Told sensor (sensor_noise sigma > 0 or measurement_delay d > 0): a steady-state Kalman estimator of the force
+ * on the slow model, F_{k+1} = F_k + h (r_k + b_k), b_{k+1} = b_k + h c_k, c_{k+1} = c_k + w_k, the reading
+ * y_k = F_{k-d} + n_k, r_k = k_v(F_now) u_k the applied input's force rate; its gains from the discrete Riccati
+ * equation (var n = 1, var w = omega_f^6 h^2) iterated once at the first step, the bandwidth
+ *
+ *     omega_f = min((6 D / (sigma sqrt(h)))^(2/7), ESTIMATOR_CAP / T)     (ESTIMATOR_CAP / T when sigma = 0),
+ *
+ * D = disturbance_drift; at each sample the update with y_k at the reading's instant, the prediction over the d
+ * inputs applied since, the law on e = f - F_now with the surface's pole lambda = min(kappa / T_d, omega_f).
+ *
  * Every expression is the Python module's, in the same order of operations (the same roundings), and
  * every failure is the Python exception's: a division whose divisor can be zero (not a parameter that
  * the ranges keep positive) is checked, since Python raises ZeroDivisionError where IEEE gives inf/nan.
@@ -186,6 +196,80 @@ ModelStatus backward_derivatives(const double samples[4], double step, double ou
     return MODEL_OK;
 }
 
+int told_sensor(const ControllerParameters *p)
+{
+    return p->sensor_noise > 0.0 || p->measurement_delay > 0;
+}
+
+ModelStatus estimator_bandwidth(double step, const ControllerParameters *p, double *bandwidth, char *message,
+                                size_t size)
+{
+    double samples, period, cap, balanced;
+    int averaging;
+    ModelStatus status = feedback_schedule(step, p, &samples, &period, &averaging, message, size);
+    if (status != MODEL_OK) return status;
+    if ((status = divide(ESTIMATOR_CAP, period, &cap, message, size)) != MODEL_OK) return status;
+    if (p->sensor_noise <= 0.0) {
+        *bandwidth = cap;
+        return MODEL_OK;
+    }
+    /* math.sqrt refuses a negative argument (ValueError, MODEL_ERROR) where C gives a NaN */
+    if (step < 0.0) return model_fail(MODEL_ERROR, message, size, "math domain error");
+    if ((status = divide(6.0 * p->disturbance_drift, p->sensor_noise * sqrt(step), &balanced, message, size))
+        != MODEL_OK)
+        return status;
+    balanced = pow(balanced, 2.0 / 7.0); /* Python's ** on a non-negative float: libm's pow, inf ** y = inf */
+    *bandwidth = balanced < cap ? balanced : cap;
+    return MODEL_OK;
+}
+
+void estimator_gains(double step, double bandwidth, double gains[3])
+{
+    /* the prior's covariance, upper triangle, of F+ = F + h (r + b), b+ = b + h c, c+ = c + w, y = F + n; first:
+     * the force known to the reading's noise */
+    double q = bandwidth * bandwidth * bandwidth * step;
+    q = q * q;
+    const double h = step;
+    double p11 = 1.0, p12 = 0.0, p13 = 0.0, p22 = 0.0, p23 = 0.0, p33 = q;
+    double k1 = 0.0, k2 = 0.0, k3 = 0.0;
+    for (long i = 0; i < RICCATI_ITERATIONS; i++) {
+        const double innovation = p11 + 1.0; /* >= 1: no division by zero */
+        const double n1 = p11 / innovation, n2 = p12 / innovation, n3 = p13 / innovation;
+        const double m11 = p11 - n1 * p11, m12 = p12 - n1 * p12, m13 = p13 - n1 * p13;
+        const double m22 = p22 - n2 * p12, m23 = p23 - n2 * p13, m33 = p33 - n3 * p13;
+        p11 = m11 + h * (2.0 * m12 + h * m22);
+        p12 = (m12 + h * m22) + h * (m13 + h * m23);
+        p13 = m13 + h * m23;
+        p22 = (m22 + h * m23) + h * (m23 + h * m33);
+        p23 = m23 + h * m33;
+        p33 = m33 + q;
+        if (fabs(n1 - k1) <= 1e-15 * n1 && fabs(n2 - k2) <= 1e-15 * fabs(n2) && fabs(n3 - k3) <= 1e-15 * fabs(n3)) {
+            k1 = n1;
+            k2 = n2;
+            k3 = n3;
+            break;
+        }
+        k1 = n1;
+        k2 = n2;
+        k3 = n3;
+    }
+    gains[0] = k1;
+    gains[1] = k2;
+    gains[2] = k3;
+}
+
+void estimator_limited_gains(double period, double bandwidth, const ControllerParameters *p, double gains[4])
+{
+    implicit_gains(period, p, gains);
+    if (gains[3] <= bandwidth) return;
+    /* period, bandwidth >= 0 here: 1 + period bandwidth >= 1 */
+    const double q = period * bandwidth / (1.0 + period * bandwidth);
+    gains[0] = 2.0 * q;
+    gains[1] = q * q;
+    gains[2] = p->reaching_ratio * bandwidth;
+    gains[3] = bandwidth;
+}
+
 /* VALIDATED_STEPS of the Python module: the steps [s] over which each form was shown to hold. */
 typedef struct {
     const char *form;
@@ -248,6 +332,10 @@ void sampled_hosmc_reset(SampledHOSMC *c, const ControllerParameters *p)
     c->feedback = 0.0;
     c->previous_feedback = 0.0;
     c->limited = 0;
+    memset(c->estimator, 0, sizeof c->estimator);
+    memset(c->filtered, 0, sizeof c->filtered);
+    memset(c->rates, 0, sizeof c->rates);
+    c->force_estimate = x0[0];
 }
 
 void sampled_hosmc_state_estimate(const SampledHOSMC *c, const ControllerParameters *p, double x[3])
@@ -271,6 +359,31 @@ ModelStatus sampled_hosmc_reference(const SampledHOSMC *c, const ControllerParam
     return backward_derivatives(samples, c->step, out, message, size);
 }
 
+void sampled_hosmc_estimate(const SampledHOSMC *c, const ControllerParameters *p, double reading, double filtered[3],
+                            double *force)
+{
+    if (c->samples == 0 || c->step <= 0.0) {
+        filtered[0] = reading;
+        filtered[1] = filtered[2] = 0.0;
+        *force = reading;
+        return;
+    }
+    const double h = c->step;
+    const int delay = p->measurement_delay; /* 0 .. SAMPLED_MAX_DELAY by its range */
+    const double predicted = c->filtered[0] + h * (c->rates[delay] + c->filtered[1]);
+    const double drift = c->filtered[1] + h * c->filtered[2];
+    const double innovation = reading - predicted;
+    filtered[0] = predicted + c->estimator[0] * innovation;
+    filtered[1] = drift + c->estimator[1] * innovation;
+    filtered[2] = c->filtered[2] + c->estimator[2] * innovation;
+    double ahead = filtered[0], rate = filtered[1];
+    for (int i = delay - 1; i >= 0; i--) { /* the inputs since the reading's instant, oldest first */
+        ahead = ahead + h * (c->rates[i] + rate);
+        rate = rate + h * filtered[2];
+    }
+    *force = ahead;
+}
+
 ModelStatus sampled_hosmc_feedback(const SampledHOSMC *c, const ControllerParameters *p, double error, double force,
                                    double *v, double sums[2], double *s, char *message, size_t size)
 {
@@ -278,7 +391,13 @@ ModelStatus sampled_hosmc_feedback(const SampledHOSMC *c, const ControllerParame
     int averaging;
     ModelStatus status = feedback_schedule(c->step, p, &samples, &period, &averaging, message, size);
     if (status != MODEL_OK) return status;
-    implicit_gains(period, p, gains);
+    if (told_sensor(p)) {
+        double bandwidth;
+        if ((status = estimator_bandwidth(c->step, p, &bandwidth, message, size)) != MODEL_OK) return status;
+        estimator_limited_gains(period, bandwidth, p, gains);
+    } else {
+        implicit_gains(period, p, gains);
+    }
     const double beta1 = gains[0], beta2 = gains[1], Gamma = gains[2], lam = gains[3];
     const double sigma1 = c->sums[0], sigma2 = c->sums[1];
     const double surface = error + beta1 * sigma1 + beta2 * sigma2;
@@ -320,7 +439,9 @@ ModelStatus sampled_hosmc_sample(SampledHOSMC *c, const ControllerParameters *p,
     model[1] = ref[1] + deviation[1];
     model[2] = ref[2] + deviation[2];
     model[3] = ref[3] + transient[2];
-    const double error = model[0] - measured_force;
+    double filtered[3] = {c->filtered[0], c->filtered[1], c->filtered[2]}, force = measured_force;
+    if (told_sensor(p)) sampled_hosmc_estimate(c, p, measured_force, filtered, &force);
+    const double error = model[0] - force;
     double feedback = c->feedback, previous = c->previous_feedback, s = c->s;
     double applied = feedback;
     double sums[2] = {c->sums[0], c->sums[1]};
@@ -346,6 +467,14 @@ ModelStatus sampled_hosmc_sample(SampledHOSMC *c, const ControllerParameters *p,
     const double wanted = at_mid[1] < 0.0 ? u / actuator_gamma(nominal) : u;
     double v = wanted;
     if (p->saturate_output) v = wanted > p->Vmax ? p->Vmax : (wanted < -p->Vmax ? -p->Vmax : wanted);
+    /* The observer and the force estimator must see the input the plant gets, after the limit. */
+    const double u_applied = at_mid[1] < 0.0 ? v * actuator_gamma(nominal) : v;
+    double newest_rate = 0.0;
+    if (told_sensor(p)) {
+        double kv;
+        if ((status = slow_gain(force, nominal, &kv, message, size)) != MODEL_OK) return status;
+        newest_rate = kv * u_applied;
+    }
     /* everything computed: store */
     c->derivatives_seen = seen ? 1 : 0;
     memcpy(c->deviation, deviation, sizeof c->deviation);
@@ -363,8 +492,13 @@ ModelStatus sampled_hosmc_sample(SampledHOSMC *c, const ControllerParameters *p,
      * arbitrary bytes, and a signed overflow would be undefined behaviour */
     if (c->samples < LLONG_MAX) c->samples = c->samples + 1;
     c->v_in = v;
-    /* The observer must see the input the plant gets, after the limit. */
-    c->u_applied = at_mid[1] < 0.0 ? v * actuator_gamma(nominal) : v;
+    c->u_applied = u_applied;
+    memcpy(c->filtered, filtered, sizeof c->filtered);
+    c->force_estimate = force;
+    if (told_sensor(p)) { /* Python's (rate, *rates[:-1]) over its measurement_delay + 1 entries */
+        for (int i = p->measurement_delay; i > 0; i--) c->rates[i] = c->rates[i - 1];
+        c->rates[0] = newest_rate;
+    }
     *v_in = v;
     return MODEL_OK;
 }
@@ -384,8 +518,17 @@ ModelStatus sampled_hosmc_advance(SampledHOSMC *c, const ControllerParameters *p
     status = rk4_advance(p->observer == 0 ? high_gain_observer_callback : uncertain_observer_callback, estimate, 3,
                          step, n, &inputs, message, size);
     if (status != MODEL_OK) return status;
+    double estimator[3] = {c->estimator[0], c->estimator[1], c->estimator[2]};
+    if (c->step == 0.0 && told_sensor(p)) {
+        double bandwidth;
+        if ((status = estimator_bandwidth(step, p, &bandwidth, message, size)) != MODEL_OK) return status;
+        estimator_gains(step, bandwidth, estimator);
+    }
     memcpy(c->deviation, deviation, sizeof c->deviation);
     memcpy(c->estimate, estimate, sizeof c->estimate);
-    if (c->step == 0.0) c->step = step;
+    if (c->step == 0.0) {
+        c->step = step;
+        memcpy(c->estimator, estimator, sizeof c->estimator);
+    }
     return MODEL_OK;
 }

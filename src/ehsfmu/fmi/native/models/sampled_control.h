@@ -8,6 +8,13 @@
 #include "model.h"
 #include "parameters.h"
 
+/* The longest measurement_delay (the field's range): the force estimator keeps that many inputs, plus one. */
+#define SAMPLED_MAX_DELAY 16
+/* ESTIMATOR_CAP of the Python module: the force estimator's bandwidth at most this over the feedback period. */
+#define ESTIMATOR_CAP 0.1
+/* RICCATI_ITERATIONS of the Python module: iterations of the discrete Riccati equation at most. */
+#define RICCATI_ITERATIONS 200000
+
 /* Right-hand side of the reference model's deviation delta = f - y_d (value, two derivatives): a triple
  * pole at -pole (Python's start_transient_rhs; its time argument, unused there, is left out). */
 void start_transient_rhs(const double deviation[3], double pole, double derivative[3]);
@@ -41,6 +48,21 @@ ModelStatus feedforward(const double model[4], const ControllerParameters *p, do
  * Newton's backward differences. */
 ModelStatus backward_derivatives(const double samples[4], double step, double out[4], char *message, size_t size);
 
+/* Whether the design is told a sensor other than a perfect one (sensor_noise > 0 or measurement_delay > 0). */
+int told_sensor(const ControllerParameters *p);
+
+/* omega_f [rad/s] of the force estimator into *bandwidth: (6 D / (sigma sqrt(h)))^(2/7) capped at
+ * ESTIMATOR_CAP / T (the cap alone when sensor_noise = 0); fails as feedback_schedule and Python do. */
+ModelStatus estimator_bandwidth(double step, const ControllerParameters *p, double *bandwidth, char *message,
+                                size_t size);
+
+/* (k_F, k_b, k_c) of the force estimator into gains[3]: the steady-state Kalman gains from the discrete Riccati
+ * equation iterated as in the Python module. */
+void estimator_gains(double step, double bandwidth, double gains[3]);
+
+/* implicit_gains with the surface's pole no faster than the estimator's `bandwidth`, into gains[4]. */
+void estimator_limited_gains(double period, double bandwidth, const ControllerParameters *p, double gains[4]);
+
 /* The warning an FMU logs when `step` lies outside the range where the selected form was shown to hold
  * (Python's step_warning): 1 with the text in warning[size], 0 (warning untouched) when there is none. */
 int step_warning(double step, const ControllerParameters *p, char *warning, size_t size);
@@ -51,7 +73,11 @@ int step_warning(double step, const ControllerParameters *p, char *warning, size
  * of samples taken, the communication step (0 until the first advance), the three previous F_ref
  * samples (newest first), whether a derivative input has been non-zero, the reference model's
  * deviation from the reference (value, two derivatives), the error sums (sigma1, sigma2), the held
- * feedback v_j and the last unaveraged one, and the limit flag of the held voltage (+1 above, -1 below). */
+ * feedback v_j and the last unaveraged one, the limit flag of the held voltage (+1 above, -1 below), and the
+ * force estimator of a told sensor: its gains (k_F, k_b, k_c; set by the first advance), its estimate
+ * (F, b, c) at the reading's instant, the slow model's force rates k_v u of the last measurement_delay + 1
+ * samples (newest first; the rest zero) and the force estimate now (the measured force without a told
+ * sensor). */
 typedef struct {
     double estimate[3];
     double gains[3];
@@ -68,6 +94,10 @@ typedef struct {
     double feedback;
     double previous_feedback;
     int limited;
+    double estimator[3];
+    double filtered[3];
+    double rates[SAMPLED_MAX_DELAY + 1];
+    double force_estimate;
 } SampledHOSMC;
 
 /* SampledHOSMC(params): the gains of the observer chosen in p->observer (p->eps > 0), then
@@ -85,6 +115,11 @@ void sampled_hosmc_state_estimate(const SampledHOSMC *c, const ControllerParamet
  * SampledHOSMC._reference); seen: a derivative input has been non-zero, this sample included. */
 ModelStatus sampled_hosmc_reference(const SampledHOSMC *c, const ControllerParameters *p, const double reference[4],
                                     int seen, double out[4], char *message, size_t size);
+
+/* ((F, b, c) at the reading's instant into filtered[3], F now into *force): the estimator's update with `reading`,
+ * then its prediction over the delay with the inputs applied since (Python's SampledHOSMC._estimate). */
+void sampled_hosmc_estimate(const SampledHOSMC *c, const ControllerParameters *p, double reading, double filtered[3],
+                            double *force);
 
 /* (v_j, sums after the period, lambda^2 s_j) of the implicit law at a feedback instant (Python's
  * SampledHOSMC._feedback) into *v, sums[2], *s. */
