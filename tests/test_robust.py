@@ -460,13 +460,15 @@ def test_the_baselines_are_the_pi_tuned_at_the_step_and_the_classical_rule_pi():
     """The PI tuned at the study's step (the medians' reference) beside the classical-rule PI; PIOBC tuned
     where it was tuned at that step; a step without a tuned PI is an error naming the tuned steps."""
     from ehsfmu.studies.baselines import TUNED_PI, TUNED_PIOBC, tuned_pi, tuned_piobc
+    from ehsfmu.studies.piobc_sets import paper_piobc
     from ehsfmu.studies.robustness import contenders, summary
 
     for step in TUNED_PI["ideal"]:
         by = {c.name: c for c in contenders(step=step)}
         assert (by["PI tuned"].kind, by["PI tuned"].overrides) == ("PI", tuned_pi(step))
         assert (by["PI (classical rule)"].kind, by["PI (classical rule)"].overrides) == ("PI", {})
-        assert by["PIOBC (paper's gains)"].overrides == {}
+        paper = by["PIOBC (paper's gains)"]  # the packages bind the tuned set: the paper's is set explicitly
+        assert paper.overrides == paper_piobc() and paper.on_hf() == paper_piobc(limited=True)
         assert ("PIOBC tuned" in by) == (step in TUNED_PIOBC)
         if step in TUNED_PIOBC:
             assert by["PIOBC tuned"].overrides == tuned_piobc(step)

@@ -52,6 +52,7 @@ import numpy as np
 
 from ..cosim.master import exit_process
 from .baselines import TUNED_PIOBC, tuned_pi, tuned_piobc
+from .piobc_sets import paper_piobc
 from .sweep import METRIC_COLUMNS, Study, build_study, run_one, run_study, write_rows
 
 __all__ = ["PERTURBED", "VARIANT_SETTINGS", "VARIANT_NAMES", "Contender", "contenders", "monte_carlo", "summary",
@@ -75,6 +76,12 @@ class Contender:
     name: str
     kind: str
     overrides: dict = field(default_factory=dict)
+    #: The overrides on the realistic actuator's package, where they differ (None: ``overrides``).
+    hf_overrides: dict | None = None
+
+    def on_hf(self) -> dict:
+        """The overrides of a run on the realistic actuator's package."""
+        return dict(self.overrides if self.hf_overrides is None else self.hf_overrides)
 
     def package(self, ssp_dir: Path, hf: bool = False) -> Path:
         return Path(ssp_dir) / f"EHSForceControl{'HF' if hf else ''}{SUFFIX[self.kind]}.ssp"
@@ -92,7 +99,9 @@ def contenders(variants=(1, 2), baselines: bool = True, step: float = 1e-4, sens
         out += [Contender("PI tuned", "PI", tuned_pi(step, sensor or "ideal")), Contender("PI (classical rule)", "PI")]
         out += [Contender("PIOBC tuned", "PIOBC", tuned_piobc(step)) for h in TUNED_PIOBC
                 if abs(step - h) <= 1e-9 * h]
-        out += [Contender("PIOBC (paper's gains)", "PIOBC")]
+        # the packages bind the tuned set: the paper's is set explicitly, its output unlimited on the paper's
+        # plant as in the paper, limited on the realistic actuator as that package limits every controller
+        out += [Contender("PIOBC (paper's gains)", "PIOBC", paper_piobc(), paper_piobc(limited=True))]
     return out
 
 
@@ -190,7 +199,7 @@ def hf_comparison(ssp_dir, scenario: str = "fig3", step: float | None = 1e-4, st
                      for c in entrants if c.kind == "HOSMC" and c.overrides]
     rows = []
     for contender in entrants:
-        outcome = run_one(str(contender.package(ssp_dir, hf=True)), scenario, contender.overrides, step, stop)
+        outcome = run_one(str(contender.package(ssp_dir, hf=True)), scenario, contender.on_hf(), step, stop)
         rows.append({"controller": contender.name, "scenario": scenario, **outcome})
     return rows
 
