@@ -78,3 +78,34 @@ def test_fig2_says_when_an_error_lies_on_the_plots_floor(drawn):
     assert [t.get_text() for t in continuous.texts] == [
         f"on the plot's floor ({figures.FIG2_FLOOR:g} N) throughout:\nHO's |F - F̂| is exactly 0\n"
         "PIO's |F - F̂| is exactly 0"]
+
+
+@pytest.mark.fmu
+def test_the_figures_write_the_sensor_study_from_the_native_packages(built, monkeypatch, tmp_path):
+    """``sensor.png`` and ``sensor.md`` of ``ehsfmu figures``: every condition a row, run on the native packages
+    beside a pythonfmu ``--ssp`` (here on two conditions and one draw, 3 s runs, to keep the test short)."""
+    from ehsfmu.studies import sensor_study
+
+    monkeypatch.setattr(sensor_study, "FIGURE_CONDITIONS", ("ideal", "delay1"))
+    monkeypatch.setattr(figures, "SENSOR_DRAWS", 1)
+    said = []
+    written = figures.write_sensor(tmp_path, built / "ssp" / "EHSForceControl.ssp", workers=1, log=said.append,
+                                   stop=3.0)
+    assert written == [tmp_path / "sensor.png", tmp_path / "sensor.md"]
+    assert all(path.stat().st_size > 0 for path in written)
+    table = (tmp_path / "sensor.md").read_text()
+    rows = [line.split("|")[1].strip() for line in table.splitlines() if line.startswith("| ") and "0.001" in line]
+    assert rows == ["ideal", "delay1"]
+    assert said == [f"sensor study: 2 sensor conditions, the design and the PI at h = 0.001 s, 1 draw on "
+                    f"{built / 'ssp' / 'native'} ..."]
+
+
+def test_the_figures_write_the_sensor_study_after_the_rate_study(monkeypatch, tmp_path):
+    """The whole job's tables: metrics.md, then the rate study, then the sensor study, all returned."""
+    calls = []
+    monkeypatch.setattr(figures, "_write_table", lambda *args: calls.append("metrics") or [tmp_path / "metrics.md"])
+    monkeypatch.setattr(figures, "write_rate", lambda *args: calls.append("rate") or [tmp_path / "rate.png"])
+    monkeypatch.setattr(figures, "write_sensor", lambda *args: calls.append("sensor") or [tmp_path / "sensor.png"])
+    written = figures._write_tables([], tmp_path, tmp_path / "EHSForceControl.ssp", 1e-4, 10.0, {}, {}, 2, print)
+    assert calls == ["metrics", "rate", "sensor"]
+    assert written == [tmp_path / "metrics.md", tmp_path / "rate.png", tmp_path / "sensor.png"]

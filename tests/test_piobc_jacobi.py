@@ -88,15 +88,24 @@ def test_the_package_says_what_the_papers_gains_do_under_jacobi(root, stem):
 
 # --- Jacobi through the command line --------------------------------------------------------
 
+def _documented(root) -> dict:
+    """docs/baselines.md's table of the PIOBC packages: ``{(stem, scenario): (Gauss-Seidel, Jacobi)}`` as printed."""
+    page = (root / "docs" / "baselines.md").read_text()
+    rows = re.findall(r"^\| `(\w+)\.ssp`, (\w+) \| (\S+) \| (\S+) \|$", page, re.M)
+    return {(stem, scenario): (gauss_seidel, jacobi) for stem, scenario, gauss_seidel, jacobi in rows}
+
+
 @pytest.mark.parametrize("scenario", SCENARIOS)
 @pytest.mark.parametrize("stem", STEMS)
-def test_every_piobc_package_runs_to_its_stop_under_jacobi(built, stem, scenario):
+def test_every_piobc_package_runs_to_its_stop_under_jacobi_as_the_baselines_page_says(root, built, stem, scenario):
     package = built / "ssp" / "native" / f"{stem}.ssp"
-    run = _cli(package, "--scenario", scenario, "--algorithm", "jacobi")
-    assert run.returncode == 0, run.stderr
-    assert "100000 steps of 0.0001 s, jacobi" in run.stdout  # the SSD's 10 s at its step
-    limit = 0.5 if "HF" in stem else 0.25
-    assert float(MAX_ERROR.search(run.stdout).group(1)) < limit
+    printed = {}
+    for algorithm in ("jacobi", "gauss-seidel"):
+        run = _cli(package, "--scenario", scenario, "--algorithm", algorithm)
+        assert run.returncode == 0, run.stderr
+        assert f"100000 steps of 0.0001 s, {algorithm}" in run.stdout  # the SSD's 10 s at its step
+        printed[algorithm] = MAX_ERROR.search(run.stdout).group(1)
+    assert _documented(root)[(stem, scenario)] == (printed["gauss-seidel"], printed["jacobi"])
 
 
 @pytest.mark.parametrize("edition", ["", "fmi3"])

@@ -689,7 +689,7 @@ def write_sensor(outdir, ssp, workers: int | None = None, log=print, stop: float
         log(f"  sensor.png not written: no native packages in {folder}")
         return []
     log(f"sensor study: {len(FIGURE_CONDITIONS)} sensor conditions, the design and the PI at "
-        f"h = {SENSOR_STEP:g} s, {SENSOR_DRAWS} draws on {folder} ...")
+        f"h = {SENSOR_STEP:g} s, {SENSOR_DRAWS} draw{'' if SENSOR_DRAWS == 1 else 's'} on {folder} ...")
     points = sensor_study(folder, FIGURE_CONDITIONS, steps=(SENSOR_STEP,), seeds=SENSOR_SEEDS, draws=SENSOR_DRAWS,
                           stop=stop, workers=workers or default_workers())
     outdir = Path(outdir)
