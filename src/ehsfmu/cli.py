@@ -254,7 +254,8 @@ def _add_study_commands(commands) -> None:
 
     _add_tune_command(commands)
 
-    figures = commands.add_parser("figures", help="write the paper's figures and the metrics table")
+    figures = commands.add_parser("figures", help="write the paper's figures, the metrics table, the rate study "
+                                  "(rate.png, rate.md) and the sensor study (sensor.png, sensor.md)")
     figures.add_argument("--edition", choices=tuple(EDITION_FOLDERS), default="native",
                          help="the FMUs to run: native FMI 2.0 (default, fastest), pythonfmu, or fmi3")
     figures.add_argument("--ssp", type=Path, help="the HOSMC package, its siblings beside it "
@@ -790,7 +791,8 @@ def _figures(args) -> int:
 
 
 def _check_figures_grid(step: float, stop: float) -> None:
-    """The figures' runs (``stop``, their first second) and the rate study's (its steps, ``stop``) can be made."""
+    """The figures' runs (``stop``, their first second) and the rate study's (its steps, ``stop``; the sensor
+    study's 1 ms is one of them) can be made."""
     from .studies.figures import METRICS_WINDOW
     from .studies.rate import STEPS as RATE_STEPS
 
