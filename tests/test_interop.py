@@ -41,9 +41,9 @@ def test_every_ssd_and_ssv_validates_against_the_ssp_1_0_schemas(root):
     ssd_schema = _schema("SystemStructureDescription.xsd")
     ssv_schema = _schema("SystemStructureParameterValues.xsd")
     documents = sorted((root / "ssp").glob("*.ssd")) + sorted((root / "ssp").glob("*/*.ssv"))
-    # eight SSDs; per scenario eight sets (the sensor's included), the two HF controller sets and the two
-    # sampled-data sets
-    assert len(documents) == 8 + 4 * 12
+    # eight SSDs; per scenario eight sets (the sensor's included), the two HF controller sets, the two
+    # sampled-data sets and the two PIOBC paper's sets
+    assert len(documents) == 8 + 4 * 14
     for path in documents:
         schema = ssd_schema if path.suffix == ".ssd" else ssv_schema
         document = etree.parse(str(path))

@@ -12,6 +12,7 @@ import math
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -76,10 +77,11 @@ def _assert_rows_up_to_the_end(path, stderr):
 
 
 def test_an_fmu_failing_midway_leaves_a_readable_parquet_file_with_the_rows_before_it(native_ssp, tmp_path):
-    """The reconstructed PIOBC under Jacobi fails at 0.2205 s (tests/test_stepper.py)."""
+    """The reconstructed PIOBC with the paper's gains under Jacobi fails at 0.2205 s (tests/test_stepper.py)."""
     output = tmp_path / "failed.parquet"
+    paper = Path(__file__).resolve().parents[1] / "ssp" / "fig3" / "PIOBC_paper.ssv"
     run = _cli("simulate", native_ssp.with_name("EHSForceControl_PIOBC.ssp"), "--scenario", "fig3",
-               "--algorithm", "jacobi", "--stop", "2", "--output", output)
+               "--algorithm", "jacobi", "--stop", "2", "--parameters", paper, "--output", output)
     assert run.returncode == 1 and run.stderr.count("\n") == 1 and "ChamberVolumeError" in run.stderr, run.stderr
     rows = _assert_rows_up_to_the_end(output, run.stderr)
     failed_at = float(re.search(r"failed in doStep at t = (\S+) s", run.stderr).group(1))

@@ -15,6 +15,7 @@ from ehsfmu.models.plant import ChamberVolumeError, Plant
 from ehsfmu.models.plant_hf import PlantHF, edge_coefficients, hf_rhs, orifice, rest_pressures
 from ehsfmu.models.reference import reference_signal
 from ehsfmu.cosim.ssp import NS
+from ehsfmu.studies.piobc_sets import paper_piobc
 
 P = PlantHFParameters()
 #: The limit in which the model is the paper's: eq. (3) flows, infinite valve bandwidth, an input range
@@ -190,5 +191,5 @@ def test_the_reconstructed_piobc_fails_on_the_hf_plant_with_a_clear_error(built)
 
     with pytest.raises(CoSimulationError, match=r"controller failed in doStep at t = 0\.0\d+ s: ChamberVolumeError") as info:
         simulate_ssp(built / "ssp" / "native" / "EHSForceControlHF_PIOBC.ssp", "fig3", stop=0.5,
-                     parameters={"controller.saturate_output": False})
+                     parameters=paper_piobc())
     assert info.value.component == "controller" and len(info.value.result) > 100

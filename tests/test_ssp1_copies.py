@@ -80,7 +80,7 @@ def test_an_ssp1_copy_is_valid_ssp1_with_the_fmi3_fmus_and_the_fmi2_packages_ssd
     fmi2 = _members(built / "ssp" / "native" / f"{stem}.ssp")
     assert sorted(copy) == sorted(twin) == sorted(fmi2)
     documents = [name for name in copy if name == "SystemStructure.ssd" or name.endswith(".ssv")]
-    assert len(documents) == 1 + 4 * 12  # the SSD; per scenario twelve sets (the sensor's included)
+    assert len(documents) == 1 + 4 * 14  # the SSD; per scenario fourteen sets (the sensor's and the PIOBC paper's included)
     parameter_types = set()
     for name in documents:
         document = etree.fromstring(copy[name])

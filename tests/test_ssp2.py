@@ -60,7 +60,7 @@ def _connector_types(ssd):
 @pytest.mark.parametrize("package", PACKAGES)
 def test_the_fmi3_packages_are_ssp2_valid_against_its_schemas_with_their_fmus_types(fmi3, schemas, package):
     members = _members(fmi3 / f"{package}.ssp")
-    assert len(members) == 1 + 4 * 12  # the SSD; per scenario twelve sets (the sensor's included)
+    assert len(members) == 1 + 4 * 14  # the SSD; per scenario fourteen sets (the sensor's and the PIOBC paper's included)
     for name, root in members.items():
         schema = schemas["Description" if name.endswith(".ssd") else "ParameterValues"]
         assert schema.validate(root), (name, str(schema.error_log))

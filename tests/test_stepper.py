@@ -45,9 +45,12 @@ def test_the_compiled_loop_gives_the_python_loops_rows(built, compiled_library, 
 
 @pytest.mark.fmu
 def test_a_failure_in_the_compiled_loop_is_the_python_loops_failure(built, compiled_library):
-    """The reconstructed PIOBC with Jacobi (two steps of delay with the sensor) drives the plant into the chamber
-    singularity (without the sensor it was the controller's model, at 0.8504 s)."""
-    python, compiled = _both(built / "ssp" / "native" / "EHSForceControl_PIOBC.ssp", "fig3", "jacobi", stop=1.0)
+    """The reconstructed PIOBC with the paper's gains and Jacobi (two steps of delay with the sensor) drives the plant
+    into the chamber singularity (without the sensor it was the controller's model, at 0.8504 s)."""
+    from ehsfmu.studies.piobc_sets import paper_piobc
+
+    python, compiled = _both(built / "ssp" / "native" / "EHSForceControl_PIOBC.ssp", "fig3", "jacobi", stop=1.0,
+                             parameters=paper_piobc())
     assert python == compiled
     assert python[0].startswith("plant failed in doStep at t = 0.2205 s: ChamberVolumeError")
 
