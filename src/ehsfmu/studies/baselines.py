@@ -61,6 +61,8 @@ TUNED_PI = {
                "worst": 0.743853},
     },
     "noisy": {
+        2e-4: {"controller.Kp": 0.244777, "controller.Ki": 49.3038, "controller.filter_cutoff": 514.19,
+               "worst": 1.23061},
         5e-4: {"controller.Kp": 0.437575, "controller.Ki": 72.2064, "controller.filter_cutoff": 287.445,
                "worst": 1.26509},
         1e-3: {"controller.Kp": 0.482325, "controller.Ki": 60.2785, "controller.filter_cutoff": 326.076,
