@@ -118,6 +118,12 @@ The surface's pole is no faster than the estimator, :math:`\lambda = \min(\kappa
 (:func:`estimator_limited_gains`): beyond :math:`\omega_f` the feedback would only pass the noise on to
 the valve. What remains is the estimation error: on an exact model about
 :math:`\sigma\sqrt{\omega_f h}` in standard deviation, about four times that at its worst over 8 s.
+Measured at 1 ms (benchmarks/bench_sensor_design.py, docs/sampled-data-control.md; true max error after
+2 s, fig3/fig6, three noise seeds): 0.40 N at σ = 0.5 N and 1.2 N at σ = 2 N on the paper's plant (the PI
+tuned for a perfect sensor: 1.30 and 4.3 N, with 10-40 times the valve travel), 6.8e-4 N with two
+samples of delay (the PI 3.0 N). Where it does not win by 3: a 16-bit ADC alone (0.37 against 0.78 N:
+quantization of a slowly moving force is not white), σ = 0.5 N at 2 ms (1/2.6), and the realistic
+actuator against a PI retuned for the noise (about 1/1.9: the slow model lacks its orifices and friction).
 
 **Observer.** The high-gain observer (8) (or (34) with ``observer = 1``) runs beside the law with
 the applied input and the held sample, as in :class:`ehsfmu.models.control.HOSMC`: its estimate is
