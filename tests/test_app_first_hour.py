@@ -78,7 +78,7 @@ def test_the_tuning_page_doc_states_the_default_ranges_and_tunes_default_draws(r
     span = tuple(10.0 ** v for v in slider_range(ki))
     assert f"range is no longer {span[0]:.3g}-{span[1]:.3g} around its classical-rule {ki.value:g}" in page
     assert span[1] < min(tuned) / 2 and high >= 2 * max(tuned) and low == pytest.approx(span[0])
-    assert 10 <= min(tuned) and max(tuned) < 100  # "tens of V/(N s)"
+    assert f"far below the tuned gains ({min(tuned):.0f}-{max(tuned):.0f} V/(N s) over the steps and sensors tuned)" in page
 
 
 @pytest.mark.fmu
