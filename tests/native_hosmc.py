@@ -40,7 +40,9 @@ class SampledHOSMCState(ctypes.Structure):
     _fields_ = [("estimate", D3), ("gains", D3), ("v_in", D), ("s", D), ("u_applied", D), ("measurement", D),
                 ("samples", ctypes.c_longlong), ("step", D), ("history", D3), ("derivatives_seen", ctypes.c_int),
                 ("deviation", D3), ("sums", D * 2), ("feedback", D), ("previous_feedback", D),
-                ("limited", ctypes.c_int)]
+                ("limited", ctypes.c_int), ("estimator", D3), ("filtered", D3),
+                ("rates", D * (ControllerParameters.__dataclass_fields__["measurement_delay"].metadata["high"] + 1)),
+                ("force_estimate", D)]
 
 
 HOSMCControllerSignals = type("HOSMCControllerSignals", (ctypes.Structure,), {
