@@ -61,6 +61,8 @@ TUNED_PI = {
                "worst": 0.743853},
     },
     "noisy": {
+        1e-4: {"controller.Kp": 0.25745, "controller.Ki": 52.5808, "controller.filter_cutoff": 396.257,
+               "worst": 1.10875},
         2e-4: {"controller.Kp": 0.244777, "controller.Ki": 49.3038, "controller.filter_cutoff": 514.19,
                "worst": 1.23061},
         5e-4: {"controller.Kp": 0.437575, "controller.Ki": 72.2064, "controller.filter_cutoff": 287.445,
