@@ -82,3 +82,22 @@ def test_the_travel_ratio_compares_the_same_case_and_realisation(points):
     ratio = travel_ratio(design, pi)
     expected = max(design.travels[k] / pi.travels[k] for k in design.travels)
     assert ratio == expected and ratio > 0.0
+
+
+README_ROWS = {"noise 0.5 N": "noisy", "2 steps of delay": "delayed"}
+
+
+def test_the_readme_s_sensor_table_is_measured_on_the_nominal_cases_and_the_realistic_actuator(native, root):
+    """The README's 1 ms rows for a noisy and a delayed sensor, nominal and realistic columns, to its digits
+    (the draws' columns come from benchmarks/bench_sensor.py)."""
+    import re
+
+    text = (root / "README.md").read_text(encoding="utf-8")
+    measured = sensor_study(native, conditions=tuple(README_ROWS.values()), steps=(1e-3,), seeds=3, draws=0)
+    for label, condition in README_ROWS.items():
+        row = re.search(rf"^\| {re.escape(label)} \| (.*)$", text, re.MULTILINE).group(1).split(" | ")
+        design, pi = (p for p in measured if p.condition == condition)
+        for cell, group in zip(row[:2], ("nominal", "realistic")):
+            shown_design, shown_pi = (float(v.split()[0]) for v in cell.split(" / "))
+            assert f"{design.worst(group):.3g}" == f"{shown_design:.3g}", (label, group, design.worst(group))
+            assert f"{pi.worst(group):.3g}" == f"{shown_pi:.3g}", (label, group, pi.worst(group))
