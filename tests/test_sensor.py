@@ -390,8 +390,8 @@ def test_a_state_restored_mid_run_gives_the_same_readings_again(built, edition):
 
 @pytest.mark.fmu
 @pytest.mark.parametrize("edition", EDITION_FOLDERS)
-@pytest.mark.parametrize("name, value, allowed", [("seed", -1, ">= 0 and <= 2.14748e+09, finite"),
-                                                  ("delay_samples", 17, ">= 0 and <= 16, finite"),
+@pytest.mark.parametrize("name, value, allowed", [("seed", -1, ">= 0 and <= 2147483647"),
+                                                  ("delay_samples", 17, ">= 0 and <= 16"),
                                                   ("noise_std", -0.5, ">= 0 and <= 1e+06, finite")])
 def test_bad_parameter_values_are_an_error_naming_the_variable_and_its_range(built, edition, name, value, allowed):
     from fmpy.fmi1 import FMICallException

@@ -73,12 +73,16 @@ def describe_range(meta: dict) -> str:
         return "one of " + ", ".join(f"{k} ({v})" for k, v in meta["choices"].items())
     low, high = meta.get("low"), meta.get("high")
     parts = []
+    def number(value):  # an Integer's bound in full (2147483647, not 2.14748e+09)
+        return str(value) if isinstance(value, int) else f"{value:g}"
+
     if low is not None:
-        parts.append(f"{'>' if meta.get('low_open', True) else '>='} {low:g}")
+        parts.append(f"{'>' if meta.get('low_open', True) else '>='} {number(low)}")
     if high is not None:
-        parts.append(f"<= {high:g}")
+        parts.append(f"<= {number(high)}")
     text = " and ".join(parts) if parts else "any value"
-    return f"{text}, finite" if meta.get("finite", True) else text
+    integer = isinstance(low, int) and (high is None or isinstance(high, int))
+    return f"{text}, finite" if meta.get("finite", True) and not integer else text
 
 
 def validate(params: Any, prefix: str = "") -> None:
