@@ -105,6 +105,10 @@ TUNED_PI = {
                "worst": 6.12636},
     },
     "rig": {
+        1e-4: {"controller.Kp": 0.26433, "controller.Ki": 56.7639, "controller.filter_cutoff": 530.038,
+               "worst": 1.10811},
+        2e-4: {"controller.Kp": 0.331777, "controller.Ki": 65.2182, "controller.filter_cutoff": 702.672,
+               "worst": 1.32967},
         5e-4: {"controller.Kp": 0.677619, "controller.Ki": 66.6346, "controller.filter_cutoff": 972.447,
                "worst": 1.54071},
         1e-3: {"controller.Kp": 0.492805, "controller.Ki": 32.1366, "controller.filter_cutoff": 643.558,
