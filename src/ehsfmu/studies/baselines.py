@@ -53,6 +53,8 @@ TUNED_PI = {
         2e-3: {"controller.Kp": 0.932071, "controller.Ki": 95.0631, "worst": 0.485579},
     },
     "loadcell": {
+        1e-4: {"controller.Kp": 0.287104, "controller.Ki": 63.7989, "controller.filter_cutoff": 362.573,
+               "worst": 0.922008},
         5e-4: {"controller.Kp": 0.583302, "controller.Ki": 93.3948, "controller.filter_cutoff": 245.133,
                "worst": 0.910569},
         1e-3: {"controller.Kp": 0.64616, "controller.Ki": 85.9029, "controller.filter_cutoff": 302.019,
@@ -89,6 +91,8 @@ TUNED_PI = {
                "worst": 0.95478},
     },
     "delay1": {
+        1e-4: {"controller.Kp": 0.343455, "controller.Ki": 67.894, "controller.filter_cutoff": 447.055,
+               "worst": 0.866403},
         5e-4: {"controller.Kp": 0.715484, "controller.Ki": 105.751, "controller.filter_cutoff": 995.275,
                "worst": 0.872582},
         1e-3: {"controller.Kp": 0.855283, "controller.Ki": 92.6927, "controller.filter_cutoff": 724.966,
@@ -97,6 +101,8 @@ TUNED_PI = {
                "worst": 3.07736},
     },
     "delayed": {
+        1e-4: {"controller.Kp": 0.301427, "controller.Ki": 75.1102, "controller.filter_cutoff": 721.245,
+               "worst": 0.794689},
         5e-4: {"controller.Kp": 0.745127, "controller.Ki": 99.5517, "controller.filter_cutoff": 896.442,
                "worst": 1.59639},
         1e-3: {"controller.Kp": 0.269021, "controller.Ki": 36.7117, "controller.filter_cutoff": 996.988,
