@@ -14,6 +14,7 @@ from ehsfmu.app.band import ErrorEnvelope, draw_parameters, run_band  # noqa: E4
 from ehsfmu.app.export import check_scenario_name, ssv_text, tuned_package  # noqa: E402
 from ehsfmu.app.session import (TRACE_BUCKETS, Control, controls_of, decimate_abs_max, decimate_min_max,  # noqa: E402
                                 open_system)
+from page_texts import texts as _texts  # noqa: E402
 
 
 # ---- tier 1: pure parts ------------------------------------------------------------------------------
@@ -268,15 +269,6 @@ def test_f_and_e_are_drawn_in_different_colours_and_e_also_on_a_log_axis():
     assert shown["layout"]["yaxis" + axis["|e|"][1:]]["type"] == "log"
     assert shown["layout"]["yaxis" + axis["e"][1:]]["type"] == "linear"
 
-
-def _texts(component) -> list[str]:
-    """Every string in a Dash component tree, in order."""
-    if isinstance(component, str):
-        return [component]
-    if isinstance(component, (list, tuple)):
-        return [text for child in component for text in _texts(child)]
-    children = getattr(component, "children", None)
-    return _texts(children) if children is not None else []
 
 
 def test_the_controllers_model_is_labelled_as_the_controllers(native_ssp, loaded):

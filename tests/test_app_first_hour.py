@@ -3,17 +3,9 @@ says so, and what it says of ``ehsfmu simulate``'s limit is what simulate does."
 from __future__ import annotations
 
 import pytest
+from page_texts import texts as _texts
 
 pytest.importorskip("dash", reason="the tuning page needs the [app] extra (dash)")
-
-
-def _texts(component) -> list[str]:
-    if isinstance(component, str):
-        return [component]
-    if isinstance(component, (list, tuple)):
-        return [text for child in component for text in _texts(child)]
-    children = getattr(component, "children", None)
-    return _texts(children) if children is not None else []
 
 
 @pytest.mark.fmu

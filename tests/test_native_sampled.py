@@ -47,9 +47,8 @@ from sizes import examples, sized
 MAX_DELAY = ControllerParameters.__dataclass_fields__["measurement_delay"].metadata["high"]
 
 
-class SampledState(SampledHOSMCState):
-    """The whole C struct SampledHOSMC: the shared mirror's fields, then the force estimator's."""
-    _fields_ = [("estimator", D3), ("filtered", D3), ("rates", D * (MAX_DELAY + 1)), ("force_estimate", D)]
+#: The whole C struct SampledHOSMC (native_hosmc's mirror, the force estimator's fields included).
+SampledState = SampledHOSMCState
 
 
 class ControllerInstance(ctypes.Structure):
