@@ -821,6 +821,14 @@ def _robustness(args) -> int:
     if args.workers < 1:
         raise UsageError(f"--workers {args.workers}: allowed range >= 1")
     check_grid(args.step, 0.0, args.stop if args.stop is not None else 10.0, "--step")
+    if args.sensor is not None:
+        from .studies.baselines import tuned_pi
+        from .studies.sensors import sensor_condition
+        try:
+            sensor_condition(args.sensor)
+            tuned_pi(args.step, args.sensor)
+        except ValueError as error:
+            raise UsageError(f"--sensor {args.sensor}: {error}") from None
 
     print(run(args), end="")
     print(args.output / "robustness.md")

@@ -342,6 +342,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("--no-nominal", action="store_true", help="skip the nominal targets")
     parser.add_argument("--output", type=Path, default=Path("robustness"), help="output directory "
                                                                                 "(default robustness/)")
+    parser.add_argument("--sensor", metavar="NAME", default=None,
+                        help="a named sensor condition (ehsfmu.studies.sensors) in every Monte-Carlo draw, each draw "
+                             "with a noise seed of its own, against the PI tuned for that sensor (default: perfect)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     return parser
 
@@ -361,12 +364,16 @@ def run(args: argparse.Namespace) -> str:
     out.mkdir(parents=True, exist_ok=True)
     log = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     stream = None if args.quiet else sys.stderr
-    entrants = contenders(variants, step=args.step)
+    sensor = getattr(args, "sensor", None)
+    if sensor is not None:
+        from .sensors import sensor_condition
+        sensor_condition(sensor)  # an unknown name: the known ones, before any run
+    entrants = contenders(variants, step=args.step, sensor=sensor)
     mc_rows, mc_summary, hf_rows, nominal_rows = [], [], [], []
     if args.draws:
         mc_rows = monte_carlo(args.ssp_dir, args.draws, args.seed, args.perturb / 100.0, scenario=args.scenario,
                               step=args.step, stop=args.stop, workers=args.workers, scheduler=args.scheduler,
-                              entrants=entrants, progress_stream=stream, log=log)
+                              entrants=entrants, progress_stream=stream, log=log, sensor=sensor)
         write_rows(mc_rows, out / "robustness_mc.csv")
         mc_summary = summary(mc_rows)
         plot_histograms(mc_rows, out / "robustness_hist.png")
@@ -378,6 +385,7 @@ def run(args: argparse.Namespace) -> str:
         write_rows(nominal_rows, out / "robustness_nominal.csv")
     text = report(mc_summary, hf_rows, nominal_rows,
                   {"packages": str(args.ssp_dir), "scenario": args.scenario, "h": f"{args.step:g} s",
+                   "sensor (Monte-Carlo draws)": sensor or "ideal",
                    "draws": args.draws, "seed": args.seed, "perturbation": f"±{args.perturb:g} %",
                    "variants": ", ".join(f"disturbance_rejection = {v} with {VARIANT_SETTINGS}" for v in variants),
                    **{c.name: c.overrides for c in entrants if c.name.endswith("tuned")}})

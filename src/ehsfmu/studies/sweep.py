@@ -46,7 +46,8 @@ from .progress import progress_bar
 __all__ = ["Study", "parse_grid", "parse_perturbation", "build_study", "run_one", "run_study", "plot_study",
            "write_rows", "METRIC_COLUMNS"]
 
-METRIC_COLUMNS = ("max_error", "rms_error", "time_into_1pct", "peak_vin", "total_variation_vin")
+METRIC_COLUMNS = ("max_error", "rms_error", "time_into_1pct", "peak_vin", "total_variation_vin", "steady_peak_vin",
+                  "saturated_share")
 
 
 @dataclass
@@ -175,6 +176,17 @@ def build_study(ssp, scenario=None, grid=(), monte_carlo: int = 0, perturbations
     return Study(Path(ssp), scenario, runs, step, stop, shown, fixed, window)
 
 
+def _valve_limit(system, overrides: dict) -> float | None:
+    """The valve's input range [V] of a run: the plant's ``valve_input_range`` (realistic actuator), else its
+    ``Vmax``; None for a plant with neither (the share at the limit is then NaN)."""
+    values = {tunable.key: tunable.value for tunable in system.tunables}
+    values.update(overrides)
+    for key in ("plant.valve_input_range", "plant.Vmax"):
+        if key in values:
+            return float(values[key])
+    return None
+
+
 def run_one(ssp: str, scenario, overrides: dict, step, stop, package: bytes | None = None,
             window: float = 2.0) -> dict:
     """Co-simulate one run on this process's prepared package; its metrics and status (never raises for a failed run)."""
@@ -190,7 +202,7 @@ def run_one(ssp: str, scenario, overrides: dict, step, stop, package: bytes | No
         signals = ColumnSink(("time", "reference.F_ref", "plant.F", "controller.Vin"), grid.recorded)
         # the run records its first and last rows only; the four signals of the metrics come whole from the sink
         system.run(parameters=dict(overrides), step=step, stop=stop, output_interval=grid.n * grid.h, sinks=[signals])
-        metrics = tracking_metrics(*signals.values, window=window)
+        metrics = tracking_metrics(*signals.values, window=window, limit=_valve_limit(system, overrides))
         if not math.isfinite(metrics.max_error):
             return {**{c: math.nan for c in METRIC_COLUMNS}, "status": "failed", "error": "non-finite force"}
         return {**{c: getattr(metrics, c) for c in METRIC_COLUMNS}, "status": "ok", "error": ""}
