@@ -500,14 +500,28 @@ def test_an_ssv_with_a_bad_value_fails_with_the_fmus_message(built, edition, tmp
 def test_a_bad_set_with_an_output_file_reports_the_fmus_error_and_writes_the_header(built, edition, tmp_path):
     ssp = _package(built, edition)
     target = tmp_path / "run.csv"
-    run = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(ssp), "--set", "plant.ks=-1",
+    # a value within its field's declared range that the plant refuses with the others (a range of its own
+    # field is refused by the command line before any run, exit 2: the test below)
+    run = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(ssp), "--set", "plant.L0=1",
                           "--stop", "0.01", "--output", str(target)], capture_output=True, text=True)
     assert run.returncode == 1
     assert run.stderr.strip() == ("ehsfmu simulate: error: plant failed in exitInitializationMode at t = 0 s: "
-                                  f"ks = -1.0 is invalid: allowed range > 0, finite; the 0 rows before it are in "
-                                  f"{target}")
+                                  "L0 = 1.0 is invalid: allowed range -0.12501 < L0 < 0.125086 m (both chamber volumes "
+                                  f"positive); the 0 rows before it are in {target}")
     assert target.read_text().splitlines() == [target.read_text().splitlines()[0]]
     assert target.read_text().startswith("time,reference.F_ref,")
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("value, says", [("plant.ks=-1", "--set plant.ks = -1.0 is invalid: allowed range > 0, finite"),
+                                         ("sensor.delay_samples=17", "--set sensor.delay_samples = 17 is invalid: "
+                                                                     "allowed range >= 0 and <= 16")])
+def test_a_set_value_outside_its_declared_range_is_exit_2_before_any_run(built, value, says, tmp_path):
+    target = tmp_path / "run.csv"
+    run = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(_package(built, "native")), "--set",
+                          value, "--stop", "0.01", "--output", str(target)], capture_output=True, text=True)
+    assert run.returncode == 2 and run.stderr.strip() == f"ehsfmu simulate: error: {says}", run.stderr
+    assert not target.exists()
 
 
 @pytest.mark.fmu

@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from .models.parameters import check_value
+
 __all__ = ["UsageError", "nearest_steps", "check_grid", "check_output_interval", "check_scenario",
            "check_known_parameters", "check_tuning_ranges", "sensor_values", "MAX_STEPS"]
 
@@ -108,9 +110,30 @@ def check_known_parameters(ssp, values: dict, option: str = "--set") -> None:
     from .studies.pool import prepared
 
     try:
-        prepared(ssp, None).check(dict(values))
+        checked = prepared(ssp, None).check(dict(values))
     except ParameterError as error:
         raise UsageError(f"{option} {error}") from None
+    declared = _declared_ranges(ssp)
+    for key, value in checked.items():
+        if key in declared:
+            try:
+                check_value(key.split(".", 1)[1], value, declared[key])
+            except ValueError as error:
+                raise UsageError(f"{option} {key.split('.', 1)[0]}.{error}") from None
+
+
+def _declared_ranges(ssp) -> dict:
+    """``{"component.variable": field metadata}`` of the package's parameters whose FMU has a parameter dataclass."""
+    from .cosim.ssp import read_ssp
+    from .models.interfaces import INTERFACES
+
+    found = {}
+    for component in read_ssp(ssp).components:
+        interface = INTERFACES.get(Path(component.source).stem)
+        for variable in interface.variables() if interface is not None else ():
+            if variable.causality == "parameter" and variable.meta is not None:
+                found[f"{component.name}.{variable.name}"] = variable.meta
+    return found
 
 
 def _controls(ssp, system):

@@ -41,6 +41,7 @@ __all__ = [
     "REFERENCE_DERIVATIVES",
     "REFERENCE_MODES",
     "validate",
+    "check_value",
     "describe_range",
 ]
 
@@ -85,6 +86,28 @@ def describe_range(meta: dict) -> str:
     return f"{text}, finite" if meta.get("finite", True) and not integer else text
 
 
+def check_value(name: str, value: Any, meta: dict) -> None:
+    """Check one value against a field's declared range (its metadata); a ``ValueError`` naming it otherwise."""
+    if meta.get("choices") is not None:
+        if value not in meta["choices"]:
+            raise ValueError(f"{name} = {value!r} is invalid: allowed {describe_range(meta)}")
+        return
+    if isinstance(value, bool):
+        return
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {value!r} is not a number") from None
+    bad = math.isnan(number) or (meta.get("finite", True) and math.isinf(number))
+    low, high = meta.get("low"), meta.get("high")
+    if low is not None:
+        bad = bad or (number <= low if meta.get("low_open", True) else number < low)
+    if high is not None:
+        bad = bad or number > high
+    if bad:
+        raise ValueError(f"{name} = {value!r} is invalid: allowed range {describe_range(meta)}")
+
+
 def validate(params: Any, prefix: str = "") -> None:
     """Check every field of a parameter dataclass against its declared range.
 
@@ -95,29 +118,10 @@ def validate(params: Any, prefix: str = "") -> None:
     """
     for f in fields(params):
         value = getattr(params, f.name)
-        name = prefix + f.name
         if hasattr(value, "__dataclass_fields__"):
-            validate(value, prefix=f"{name}.")
+            validate(value, prefix=f"{prefix}{f.name}.")
             continue
-        meta = f.metadata
-        if meta.get("choices") is not None:
-            if value not in meta["choices"]:
-                raise ValueError(f"{name} = {value!r} is invalid: allowed {describe_range(meta)}")
-            continue
-        if isinstance(value, bool):
-            continue
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} = {value!r} is not a number") from None
-        bad = math.isnan(number) or (meta.get("finite", True) and math.isinf(number))
-        low, high = meta.get("low"), meta.get("high")
-        if low is not None:
-            bad = bad or (number <= low if meta.get("low_open", True) else number < low)
-        if high is not None:
-            bad = bad or number > high
-        if bad:
-            raise ValueError(f"{name} = {value!r} is invalid: allowed range {describe_range(meta)}")
+        check_value(prefix + f.name, value, f.metadata)
 
 
 @dataclass(frozen=True)
