@@ -57,10 +57,10 @@ def test_simulate_on_fmi3_prints_the_native_result_and_reports_bad_values_in_one
     assert three.stdout.splitlines()[-1] == two.stdout.splitlines()[-1]
     copy = simulate(built / "ssp" / SSP1_COPIES["fmi3"] / "EHSForceControl.ssp")  # the same FMUs as SSP 1.0
     assert copy.returncode == 0 and copy.stdout.splitlines()[-1] == three.stdout.splitlines()[-1], copy.stderr
-    bad = simulate(fmi3 / "EHSForceControl.ssp", "--set", "controller.eps=-1")
+    bad = simulate(fmi3 / "EHSForceControl.ssp", "--set", "plant.L0=1")  # in its field's range, refused by the plant
     assert bad.returncode == 1 and bad.stderr.count("\n") == 1
-    assert "controller failed in exitInitializationMode at t = 0 s: eps = -1.0 is invalid: allowed range > 0, finite" \
-        in bad.stderr
+    assert ("plant failed in exitInitializationMode at t = 0 s: L0 = 1.0 is invalid: allowed range -0.12501 < L0 < "
+            "0.125086 m (both chamber volumes positive)") in bad.stderr
 
 
 @pytest.mark.fmu

@@ -229,12 +229,13 @@ def test_cli_simulates_with_libcosim(built, tmp_path):
 def test_a_bad_parameter_under_libcosim_is_one_clear_error_not_an_abort(built, tmp_path):
     # libcosimpy itself aborts the process when fmi2ExitInitializationMode returns fmi2Error
     run = subprocess.run([sys.executable, "-m", "ehsfmu.cli", "simulate", str(built / "ssp" / "EHSForceControl.ssp"),
-                          "--engine", "libcosim", "--set", "controller.eps=-1", "--stop", "0.01"],
+                          "--engine", "libcosim", "--set", "plant.L0=1", "--stop", "0.01"],
                          capture_output=True, text=True)
+    # (a value outside its field's own range never gets this far: the command line refuses it, exit 2)
     assert run.returncode == 1, run.stderr
     lines = run.stderr.strip().splitlines()
-    assert lines[-1] == ("ehsfmu simulate: error: controller failed in exitInitializationMode at t = 0 s: "
-                         "eps = -1.0 is invalid: allowed range > 0, finite")
+    assert lines[-1] == ("ehsfmu simulate: error: plant failed in exitInitializationMode at t = 0 s: "
+                         "L0 = 1.0 is invalid: allowed range -0.12501 < L0 < 0.125086 m (both chamber volumes positive)")
     assert "Traceback" not in run.stderr
 
 
